@@ -1,0 +1,214 @@
+//! Force evaluation: applies the contact law to every listed pair and every wall contact,
+//! accumulating forces and torques per grain.
+//!
+//! Velocities entering the dashpots and the slip are the integrator's predicted end-of-step values
+//! (see [`crate::dem::integrate`]). A contact that begins inside a step gets an impulse correction:
+//! velocity Verlet integrates its force with the trapezoid rule over the whole step, as if the
+//! force at the step's start were zero and the contact had lasted `dt`, which is wrong by
+//! `O(eta_n v dt)` because the dashpot force jumps from 0 to `-eta_n v_n` at touching. The onset is
+//! placed at `tau = X / v_n` before the step's end (linear approach), and the difference between
+//! the trapezoid over `[t_end - tau, t_end]`, from the onset force (the law at X = 0) to the end
+//! force, and what Verlet applies is added as an impulse to both grains (equal and opposite, so
+//! momentum is conserved). This makes the restitution second order in dt instead of first. (Also shifting the positions
+//! by the displacement the onset force would have caused was tried and measured worse: the
+//! worst case over onset phases rose from 0.17% to 0.31% for two free 2D grains at t_c/40.)
+//! This module knows the contact law's interface, not the integrator's or the neighbour search's
+//! insides.
+
+use super::contact::{normal_force, ContactParams};
+use super::dim::{Dim, Linear};
+use super::grain::Grains;
+use super::neighbor::{NeighborList, PairState};
+use super::wall::Wall;
+
+/// Scratch arrays the evaluation writes besides the grains' forces.
+#[derive(Clone, Debug, Default)]
+pub struct Work<D: Dim> {
+    /// Predicted velocities at the step's end [sqrt(g d)].
+    pub vp: Vec<D::Vector>,
+    /// Predicted angular velocities at the step's end [sqrt(g/d)].
+    pub wp: Vec<D::AngVector>,
+    /// Onset impulse corrections [m sqrt(g d)].
+    pub dj: Vec<D::Vector>,
+    /// Onset angular impulse corrections [m d sqrt(g d)].
+    pub dl: Vec<D::AngVector>,
+
+    /// Slots that received an onset correction this step.
+    pub onset: Vec<u32>,
+}
+
+impl<D: Dim> Work<D> {
+    /// Sizes the arrays for `n` grains.
+    pub fn resize(&mut self, n: usize) {
+        self.vp.resize(n, D::Vector::zero());
+        self.wp.resize(n, D::AngVector::zero());
+        self.dj.resize(n, D::Vector::zero());
+        self.dl.resize(n, D::AngVector::zero());
+    }
+
+    /// Forgets the onset corrections (after the integrator applied them).
+    pub fn clear_onset(&mut self) {
+        for &i in &self.onset {
+            self.dj[i as usize] = D::Vector::zero();
+            self.dl[i as usize] = D::AngVector::zero();
+        }
+        self.onset.clear();
+    }
+}
+
+/// The corrections for a contact that began inside the step (see the module doc).
+struct Onset<D: Dim> {
+    /// Impulse [m sqrt(g d)].
+    dj: D::Vector,
+    /// Angular impulse per unit lever arm [m sqrt(g d)].
+    dl: D::AngVector,
+}
+
+/// What one contact exerts on grain i: force, the torque per unit lever arm `n x F_t`, and, for a
+/// contact that began in this step, the onset corrections.
+struct ContactOut<D: Dim> {
+    force: D::Vector,
+    n_cross_ft: D::AngVector,
+    onset: Option<Onset<D>>,
+}
+
+/// One contact between i and j (j may be a wall: zero velocity, infinite mass). `n` is the unit
+/// normal from i to j, `overlap` > 0, `v_rel` the slip velocity of i's contact point relative to
+/// j's (both computed by the caller).
+#[inline(always)]
+fn contact<D: Dim>(
+    p: &ContactParams,
+    dt: f64,
+    n: D::Vector,
+    overlap: f64,
+    v_rel: D::Vector,
+    state: &mut PairState<D>,
+) -> ContactOut<D> {
+    let v_n = v_rel.dot(n);
+    let v_t = v_rel - n * v_n;
+    let was_touching = state.touching;
+    if !was_touching {
+        state.psi = D::Tangent::default();
+        state.touching = true;
+    }
+    let f_n = normal_force(p, overlap, v_n);
+    let f_t = D::tangential(p, &mut state.psi, n, v_t, dt, f_n.abs());
+    let force = n * f_n + f_t;
+    let n_cross_ft = D::torque(n, f_t);
+    let onset = if was_touching {
+        None
+    } else {
+        let tau = if v_n > 0.0 && overlap < v_n * dt {
+            overlap / v_n
+        } else {
+            dt
+        };
+        let f_n0 = normal_force(p, 0.0, v_n);
+        let mut psi0 = D::Tangent::default();
+        let f_t0 = D::tangential(p, &mut psi0, n, v_t, 0.0, f_n0.abs());
+        let force0 = n * f_n0 + f_t0;
+        // Force linear from force0 at onset to force at the step's end, over tau: the impulse
+        // is the trapezoid.
+        Some(Onset {
+            dj: ((force0 + force) * tau - force * dt) * 0.5,
+            dl: ((D::torque(n, f_t0) + n_cross_ft) * tau - n_cross_ft * dt) * 0.5,
+        })
+    };
+    ContactOut {
+        force,
+        n_cross_ft,
+        onset,
+    }
+}
+
+/// Evaluates all forces and torques for the current positions and predicted velocities: gravity
+/// `gravity` [g] on every mobile grain, every listed pair, every wall contact. Fills `grains.f`,
+/// `grains.tau`, `grains.n_contacts`, and the onset corrections in `work`.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate<D: Dim>(
+    p: &ContactParams,
+    dt: f64,
+    gravity: D::Vector,
+    grains: &mut Grains<D>,
+    work: &mut Work<D>,
+    nl: &mut NeighborList<D>,
+    walls: &[Wall<D>],
+    wall_state: &mut [Vec<PairState<D>>],
+) {
+    let n = grains.len();
+    debug_assert!(work.onset.is_empty(), "onset corrections not consumed");
+    for i in 0..n {
+        grains.f[i] = if grains.is_fixed(i) {
+            D::Vector::zero()
+        } else {
+            gravity * grains.m[i]
+        };
+        grains.tau[i] = D::AngVector::zero();
+        grains.n_contacts[i] = 0;
+    }
+
+    for i in 0..n {
+        let xi = grains.x[i];
+        let ri = grains.r[i];
+        let (start, end) = (nl.start[i] as usize, nl.start[i + 1] as usize);
+        for k in start..end {
+            let j = nl.partner[k] as usize;
+            let d = grains.x[j] - xi;
+            let dist2 = d.norm2();
+            let rj = grains.r[j];
+            let rs = ri + rj;
+            let state = &mut nl.state[k];
+            if dist2 >= rs * rs {
+                state.touching = false;
+                continue;
+            }
+            let dist = dist2.sqrt();
+            let nrm = d * (1.0 / dist);
+            let v_rel = (work.vp[i] + D::spin_velocity(work.wp[i], nrm * ri))
+                - (work.vp[j] + D::spin_velocity(work.wp[j], nrm * (-rj)));
+            let out = contact(p, dt, nrm, rs - dist, v_rel, state);
+            grains.f[i] += out.force;
+            grains.f[j] -= out.force;
+            grains.tau[i] += out.n_cross_ft * ri;
+            grains.tau[j] += out.n_cross_ft * rj;
+            grains.n_contacts[i] += 1;
+            grains.n_contacts[j] += 1;
+            if let Some(o) = out.onset {
+                work.dj[i] += o.dj;
+                work.dj[j] -= o.dj;
+                work.dl[i] += o.dl * ri;
+                work.dl[j] += o.dl * rj;
+
+                work.onset.push(i as u32);
+                work.onset.push(j as u32);
+            }
+        }
+    }
+
+    for (w, wall) in walls.iter().enumerate() {
+        let states = &mut wall_state[w];
+        for i in 0..n {
+            if grains.is_fixed(i) {
+                continue;
+            }
+            let state = &mut states[i];
+            let Some(overlap) = wall.overlap(grains.x[i], grains.r[i]) else {
+                state.touching = false;
+                continue;
+            };
+            let nrm = -wall.normal;
+            let ri = grains.r[i];
+            let v_rel = work.vp[i] + D::spin_velocity(work.wp[i], nrm * ri);
+            let out = contact(p, dt, nrm, overlap, v_rel, state);
+            grains.f[i] += out.force;
+            grains.tau[i] += out.n_cross_ft * ri;
+            grains.n_contacts[i] += 1;
+            if let Some(o) = out.onset {
+                work.dj[i] += o.dj;
+                work.dl[i] += o.dl * ri;
+
+                work.onset.push(i as u32);
+            }
+        }
+    }
+}

@@ -1,0 +1,178 @@
+//! The grains of a scene, stored as a structure of arrays.
+//!
+//! Every grain is a sphere of diameter d_i (mobile grains: uniform in (0.8, 1) d), mass
+//! m_i = d_i^3 [m] and moment of inertia I_i = 2 m_i r_i^2 / 5 (SPEC.md, Grains). Fixed grains
+//! (the 2D table, the 3D rim) live in the same arrays with zero inverse mass and inertia, so the
+//! contact loop treats every pair alike. Each grain carries a stable `id`, which identifies it in
+//! contact histories across neighbour-list rebuilds, removals and reordering.
+
+use super::dim::{Dim, Linear};
+use serde::{Deserialize, Serialize};
+
+/// Per-grain state and work arrays. Index `i` is the grain's current slot; `id[i]` never changes.
+#[derive(Clone, Debug, Default)]
+pub struct Grains<D: Dim> {
+    /// Centre positions [d].
+    pub x: Vec<D::Vector>,
+    /// Velocities [sqrt(g d)].
+    pub v: Vec<D::Vector>,
+    /// Angular velocities [sqrt(g/d)].
+    pub w: Vec<D::AngVector>,
+    /// Radii r_i = d_i / 2 [d].
+    pub r: Vec<f64>,
+    /// Masses m_i = d_i^3 [m] (also for fixed grains, for bookkeeping).
+    pub m: Vec<f64>,
+    /// Inverse masses [1/m]; 0 for fixed grains.
+    pub inv_m: Vec<f64>,
+    /// Inverse moments of inertia 1 / (2 m_i r_i^2 / 5) [1/(m d^2)]; 0 for fixed grains.
+    pub inv_i: Vec<f64>,
+    /// Stable identifiers.
+    pub id: Vec<u32>,
+    /// Force on each grain from the last evaluation, gravity included [m g].
+    pub f: Vec<D::Vector>,
+    /// Torque on each grain from the last evaluation [m g d].
+    pub tau: Vec<D::AngVector>,
+    /// Number of contacts (grains and walls) each grain had in the last evaluation.
+    pub n_contacts: Vec<u32>,
+    next_id: u32,
+}
+
+/// One grain as saved in a state file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct GrainRecord<D: Dim> {
+    /// Stable id.
+    pub id: u32,
+    /// Diameter [d].
+    pub diameter: f64,
+    /// Whether the grain is fixed (part of the table or rim).
+    pub fixed: bool,
+    /// Position [d].
+    pub x: D::Vector,
+    /// Velocity [sqrt(g d)].
+    pub v: D::Vector,
+    /// Angular velocity [sqrt(g/d)].
+    pub w: D::AngVector,
+}
+
+impl<D: Dim> Grains<D> {
+    /// Number of grains, fixed ones included.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True when there are no grains.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Whether grain `i` is fixed.
+    #[inline(always)]
+    pub fn is_fixed(&self, i: usize) -> bool {
+        self.inv_m[i] == 0.0
+    }
+
+    /// Adds a grain of `diameter` [d] at `x` with velocity `v`; returns its slot.
+    pub fn push(&mut self, x: D::Vector, v: D::Vector, diameter: f64, fixed: bool) -> usize {
+        let id = self.next_id;
+        self.next_id += 1;
+        self.push_with_id(id, x, v, D::AngVector::zero(), diameter, fixed)
+    }
+
+    fn push_with_id(
+        &mut self,
+        id: u32,
+        x: D::Vector,
+        v: D::Vector,
+        w: D::AngVector,
+        diameter: f64,
+        fixed: bool,
+    ) -> usize {
+        let r = 0.5 * diameter;
+        let m = diameter * diameter * diameter;
+        self.x.push(x);
+        self.v.push(v);
+        self.w.push(w);
+        self.r.push(r);
+        self.m.push(m);
+        self.inv_m.push(if fixed { 0.0 } else { 1.0 / m });
+        self.inv_i
+            .push(if fixed { 0.0 } else { 1.0 / (0.4 * m * r * r) });
+        self.id.push(id);
+        self.f.push(D::Vector::zero());
+        self.tau.push(D::AngVector::zero());
+        self.n_contacts.push(0);
+        self.next_id = self.next_id.max(id + 1);
+        self.x.len() - 1
+    }
+
+    /// Keeps the grains for which `keep[i]` is true, in their order. Returns the map from old slot
+    /// to new slot (`None` for removed grains).
+    pub fn retain(&mut self, keep: &[bool]) -> Vec<Option<usize>> {
+        let mut map = vec![None; self.len()];
+        let mut j = 0;
+        for i in 0..self.len() {
+            if keep[i] {
+                map[i] = Some(j);
+                self.x[j] = self.x[i];
+                self.v[j] = self.v[i];
+                self.w[j] = self.w[i];
+                self.r[j] = self.r[i];
+                self.m[j] = self.m[i];
+                self.inv_m[j] = self.inv_m[i];
+                self.inv_i[j] = self.inv_i[i];
+                self.id[j] = self.id[i];
+                self.f[j] = self.f[i];
+                self.tau[j] = self.tau[i];
+                self.n_contacts[j] = self.n_contacts[i];
+                j += 1;
+            }
+        }
+        self.x.truncate(j);
+        self.v.truncate(j);
+        self.w.truncate(j);
+        self.r.truncate(j);
+        self.m.truncate(j);
+        self.inv_m.truncate(j);
+        self.inv_i.truncate(j);
+        self.id.truncate(j);
+        self.f.truncate(j);
+        self.tau.truncate(j);
+        self.n_contacts.truncate(j);
+        map
+    }
+
+    /// Kinetic energy of grain `i`, translational plus rotational [m g d].
+    #[inline(always)]
+    pub fn kinetic_energy(&self, i: usize) -> f64 {
+        if self.is_fixed(i) {
+            return 0.0;
+        }
+        let m = self.m[i];
+        let inertia = 0.4 * m * self.r[i] * self.r[i];
+        0.5 * m * self.v[i].norm2() + 0.5 * inertia * self.w[i].norm2()
+    }
+
+    /// The grains as records (for state files), in slot order.
+    pub fn records(&self) -> Vec<GrainRecord<D>> {
+        (0..self.len())
+            .map(|i| GrainRecord {
+                id: self.id[i],
+                diameter: 2.0 * self.r[i],
+                fixed: self.is_fixed(i),
+                x: self.x[i],
+                v: self.v[i],
+                w: self.w[i],
+            })
+            .collect()
+    }
+
+    /// Rebuilds grains from records (inverse of [`Grains::records`]).
+    pub fn from_records(records: &[GrainRecord<D>]) -> Self {
+        let mut g = Grains::default();
+        for rec in records {
+            g.push_with_id(rec.id, rec.x, rec.v, rec.w, rec.diameter, rec.fixed);
+        }
+        g
+    }
+}

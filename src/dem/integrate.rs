@@ -1,0 +1,353 @@
+//! The time step: a world of grains and walls advanced by velocity Verlet with a predicted
+//! end-of-step velocity in the velocity-dependent forces.
+//!
+//! Plain velocity Verlet is second order for forces that depend on positions only. The contact law
+//! has dashpots and a slip-driven tangential spring, which depend on velocities; LAMMPS feeds them
+//! the half-step velocity, which makes the restitution first order in dt (SPEC.md notes +0.5% at
+//! dt = 2e-4). Here each step is
+//!
+//! 1. `v_half = v + a dt/2`, `x += v_half dt` (the same for spins, without orientation: spheres);
+//! 2. the predicted velocity `v_pred = v_half + a dt/2 = v + a dt`, an O(dt^2) estimate of
+//!    v(t + dt), is what the dashpots and the slip see when the forces are evaluated at the new
+//!    positions;
+//! 3. `v = v_half + a_new dt/2` plus the onset impulse corrections of contacts that began inside
+//!    the step (see [`crate::dem::force`]).
+//!
+//! Step 3 is the trapezoid rule on the force with an O(dt^2) force error, so the velocity's local
+//! error is O(dt^3) and the global error O(dt^2); the restitution tests measure the order.
+//! The scheme is explicit and costs one force evaluation per step, like Verlet.
+//!
+//! The default time step is a fixed fraction of the shortest collision time in the scene (two
+//! grains of the smallest diameter, 0.8 d), from the exact solution of the contact ODE; see
+//! [`default_dt`].
+
+use super::contact::{exact_collision, ContactParams};
+use super::dim::{Dim, Linear};
+use super::error::DemError;
+use super::force::{evaluate, Work};
+use super::grain::Grains;
+use super::neighbor::{NeighborList, PairState};
+use super::wall::Wall;
+
+/// Time steps per shortest collision in the default dt. Measured worst relative error of e over
+/// impact speeds 0.1..10 and onset phases (where in a step the grains touch), diameter-1 grains:
+/// at 40 steps 0.17% (2D, free pair) and 0.19% (3D, free pair); the error falls as dt^2, so 50
+/// keeps every case within 0.2% with margin (about 0.12% worst).
+pub const STEPS_PER_COLLISION: f64 = 50.0;
+
+/// The largest accepted dt, as a fraction of the shortest collision time: coarser steps do not
+/// resolve a collision (the error in e exceeds several percent and piles gain energy).
+pub const MAX_DT_FRACTION: f64 = 0.2;
+
+/// Smallest grain diameter of the paper's scenes [d].
+pub const D_MIN: f64 = 0.8;
+
+/// Contact time [sqrt(d/g)] of two free grains of diameter `d_min` under `p` (the shortest in a
+/// scene whose smallest grains have that diameter): masses d^3, reduced mass d^3 / 2.
+pub fn shortest_collision_time(p: &ContactParams, d_min: f64) -> f64 {
+    let m = d_min * d_min * d_min;
+    exact_collision(p.k_n, p.eta_n, 0.5 * m).contact_time
+}
+
+/// The default time step [sqrt(d/g)]: the shortest collision time / [`STEPS_PER_COLLISION`].
+/// 2D set: t_c = 0.01016, dt = 2.03e-4; 3D set (over-damped pair): t_c = 0.00900, dt = 1.80e-4.
+pub fn default_dt(p: &ContactParams, d_min: f64) -> f64 {
+    shortest_collision_time(p, d_min) / STEPS_PER_COLLISION
+}
+
+/// Checks a time step against the collision time: `0 < dt <= t_c / 5`.
+pub fn validate_dt(p: &ContactParams, d_min: f64, dt: f64, field: &str) -> Result<(), DemError> {
+    let tc = shortest_collision_time(p, d_min);
+    let max = MAX_DT_FRACTION * tc;
+    if !(dt.is_finite() && dt > 0.0 && dt <= max) {
+        return Err(DemError::config(
+            field,
+            dt,
+            format!(
+                "0 < dt <= {max:.3e} (1/5 of the shortest collision time t_c = {tc:.4e} of two {d_min} d grains; default t_c/{STEPS_PER_COLLISION} = {:.3e})",
+                tc / STEPS_PER_COLLISION
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Energy of a world, split by kind [m g d].
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct Energy {
+    /// Translational plus rotational kinetic energy.
+    pub kinetic: f64,
+    /// Gravitational potential energy, m g h.
+    pub potential: f64,
+    /// Energy stored in the normal springs, k_n X^2 / 2 per contact.
+    pub normal_spring: f64,
+    /// Energy stored in the tangential springs, k_t |Psi|^2 / 2 per contact.
+    pub tangential_spring: f64,
+}
+
+impl Energy {
+    /// The sum of all parts.
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.potential + self.normal_spring + self.tangential_spring
+    }
+}
+
+/// Grains, walls and their contacts, advanced in time. Knows nothing of tables or feeding.
+#[derive(Clone, Debug)]
+pub struct World<D: Dim> {
+    /// Contact constants.
+    pub params: ContactParams,
+    /// Time step [sqrt(d/g)].
+    pub dt: f64,
+    /// Simulated time [sqrt(d/g)].
+    pub t: f64,
+    /// Gravitational acceleration vector [g]: -e_up, or zero.
+    pub gravity: D::Vector,
+    /// The grains.
+    pub grains: Grains<D>,
+    /// The neighbour list with the grain-grain contact histories.
+    pub neighbors: NeighborList<D>,
+    walls: Vec<Wall<D>>,
+    wall_state: Vec<Vec<PairState<D>>>,
+    work: Work<D>,
+    /// Steps taken.
+    pub steps: u64,
+    forces_valid: bool,
+}
+
+/// Default neighbour-list skin [d].
+pub const DEFAULT_SKIN: f64 = 0.3;
+
+impl<D: Dim> World<D> {
+    /// An empty world. `gravity` switches g on (along -e_up) or off (collision tests).
+    pub fn new(params: ContactParams, dt: f64, gravity: bool) -> Self {
+        World {
+            params,
+            dt,
+            t: 0.0,
+            gravity: if gravity { -D::up() } else { D::Vector::zero() },
+            grains: Grains::default(),
+            neighbors: NeighborList::new(DEFAULT_SKIN),
+            walls: Vec::new(),
+            wall_state: Vec::new(),
+            work: Work::default(),
+            steps: 0,
+            forces_valid: false,
+        }
+    }
+
+    /// Adds a grain of `diameter` [d] at `x` with velocity `v`; returns its slot. A mobile grain
+    /// added between steps starts with gravity as its only force, so it must not overlap others.
+    pub fn add_grain(&mut self, x: D::Vector, v: D::Vector, diameter: f64, fixed: bool) -> usize {
+        let i = self.grains.push(x, v, diameter, fixed);
+        if !fixed {
+            self.grains.f[i] = self.gravity * self.grains.m[i];
+        }
+        for s in &mut self.wall_state {
+            s.push(PairState::default());
+        }
+        self.work.resize(self.grains.len());
+        i
+    }
+
+    /// Adds a wall.
+    pub fn add_wall(&mut self, wall: Wall<D>) {
+        self.walls.push(wall);
+        self.wall_state
+            .push(vec![PairState::default(); self.grains.len()]);
+        self.forces_valid = false;
+    }
+
+    /// The walls.
+    pub fn walls(&self) -> &[Wall<D>] {
+        &self.walls
+    }
+
+    /// Removes the grains with `keep[i] == false`; contact histories of the others survive.
+    pub fn retain(&mut self, keep: &[bool]) {
+        let map = self.grains.retain(keep);
+        for states in &mut self.wall_state {
+            let mut kept = vec![PairState::default(); self.grains.len()];
+            for (old, new) in map.iter().enumerate() {
+                if let Some(new) = *new {
+                    kept[new] = states[old];
+                }
+            }
+            *states = kept;
+        }
+        self.work.resize(self.grains.len());
+    }
+
+    /// Replaces the grains wholesale (state files), with the grain-grain contact histories to
+    /// restore at the next neighbour build; forces are re-evaluated before the next step.
+    pub fn set_grains(&mut self, grains: Grains<D>, contacts: &[((u32, u32), D::Tangent)]) {
+        self.grains = grains;
+        self.neighbors.preload(contacts);
+        for s in &mut self.wall_state {
+            *s = vec![PairState::default(); self.grains.len()];
+        }
+        self.work.resize(self.grains.len());
+        self.forces_valid = false;
+    }
+
+    /// The wall contact histories, as (wall index, grain id, Psi) of touching contacts.
+    pub fn wall_contacts(&self) -> Vec<(usize, u32, D::Tangent)> {
+        let mut out = Vec::new();
+        for (w, states) in self.wall_state.iter().enumerate() {
+            for (i, s) in states.iter().enumerate() {
+                if s.touching {
+                    out.push((w, self.grains.id[i], s.psi));
+                }
+            }
+        }
+        out
+    }
+
+    /// Restores wall contact histories saved by [`World::wall_contacts`].
+    pub fn set_wall_contacts(&mut self, contacts: &[(usize, u32, D::Tangent)]) {
+        let slot: std::collections::HashMap<u32, usize> = self
+            .grains
+            .id
+            .iter()
+            .enumerate()
+            .map(|(i, &id)| (id, i))
+            .collect();
+        for &(w, id, psi) in contacts {
+            if let (Some(states), Some(&i)) = (self.wall_state.get_mut(w), slot.get(&id)) {
+                states[i] = PairState {
+                    psi,
+                    touching: true,
+                };
+            }
+        }
+    }
+
+    /// Evaluates the forces at the current state without advancing (dt = 0: no tangential
+    /// increment, no onset impulse), so the first step starts from consistent forces.
+    fn refresh_forces(&mut self) {
+        self.work.resize(self.grains.len());
+        self.work.vp.copy_from_slice(&self.grains.v);
+        self.work.wp.copy_from_slice(&self.grains.w);
+        if self.neighbors.needs_rebuild(&self.grains) {
+            self.neighbors.build(&self.grains);
+        }
+        evaluate(
+            &self.params,
+            0.0,
+            self.gravity,
+            &mut self.grains,
+            &mut self.work,
+            &mut self.neighbors,
+            &self.walls,
+            &mut self.wall_state,
+        );
+        self.work.clear_onset();
+        self.forces_valid = true;
+    }
+
+    /// Advances one time step.
+    pub fn step(&mut self) {
+        if !self.forces_valid {
+            self.refresh_forces();
+        }
+        let dt = self.dt;
+        let h = 0.5 * dt;
+        let g = &mut self.grains;
+        let work = &mut self.work;
+        for i in 0..g.len() {
+            let inv_m = g.inv_m[i];
+            if inv_m == 0.0 {
+                work.vp[i] = g.v[i];
+                work.wp[i] = g.w[i];
+                continue;
+            }
+            let a = g.f[i] * inv_m;
+            let v_half = g.v[i] + a * h;
+            g.x[i] += v_half * dt;
+            g.v[i] = v_half;
+            work.vp[i] = v_half + a * h;
+            let alpha = g.tau[i] * g.inv_i[i];
+            let w_half = g.w[i] + alpha * h;
+            g.w[i] = w_half;
+            work.wp[i] = w_half + alpha * h;
+        }
+        if self.neighbors.needs_rebuild(&self.grains) {
+            self.neighbors.build(&self.grains);
+        }
+        evaluate(
+            &self.params,
+            dt,
+            self.gravity,
+            &mut self.grains,
+            &mut self.work,
+            &mut self.neighbors,
+            &self.walls,
+            &mut self.wall_state,
+        );
+        let g = &mut self.grains;
+        let work = &mut self.work;
+        for i in 0..g.len() {
+            let inv_m = g.inv_m[i];
+            if inv_m == 0.0 {
+                continue;
+            }
+            g.v[i] += (g.f[i] * h + work.dj[i]) * inv_m;
+            g.w[i] += (g.tau[i] * h + work.dl[i]) * g.inv_i[i];
+        }
+        work.clear_onset();
+        self.t += dt;
+        self.steps += 1;
+    }
+
+    /// Fails if any position or velocity has become non-finite (an unresolved collision).
+    pub fn check_finite(&self) -> Result<(), DemError> {
+        let g = &self.grains;
+        for i in 0..g.len() {
+            if !(g.x[i].is_finite() && g.v[i].is_finite() && g.w[i].is_finite()) {
+                return Err(DemError::Unstable {
+                    t: self.t,
+                    message: format!(
+                        "grain id {} has a non-finite position or velocity (dt = {} too large?)",
+                        g.id[i], self.dt
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The world's energy [m g d], computed from the current state.
+    pub fn energy(&self) -> Energy {
+        let g = &self.grains;
+        let p = &self.params;
+        let mut e = Energy::default();
+        for i in 0..g.len() {
+            if g.is_fixed(i) {
+                continue;
+            }
+            e.kinetic += g.kinetic_energy(i);
+            e.potential -= g.m[i] * self.gravity.dot(g.x[i]);
+        }
+        let nl = &self.neighbors;
+        for i in 0..nl.start.len().saturating_sub(1).min(g.len()) {
+            for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                let j = nl.partner[k] as usize;
+                let overlap = g.r[i] + g.r[j] - (g.x[j] - g.x[i]).norm();
+                if overlap > 0.0 {
+                    e.normal_spring += 0.5 * p.k_n * overlap * overlap;
+                    e.tangential_spring += 0.5 * p.k_t * D::tangent_norm2(nl.state[k].psi);
+                }
+            }
+        }
+        for (w, wall) in self.walls.iter().enumerate() {
+            for i in 0..g.len() {
+                if let Some(overlap) = wall.overlap(g.x[i], g.r[i]) {
+                    e.normal_spring += 0.5 * p.k_n * overlap * overlap;
+                    e.tangential_spring +=
+                        0.5 * p.k_t * D::tangent_norm2(self.wall_state[w][i].psi);
+                }
+            }
+        }
+        e
+    }
+}

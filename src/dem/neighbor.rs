@@ -1,0 +1,357 @@
+//! Neighbour search: a Verlet list with a skin, built in O(N) from a cell grid.
+//!
+//! The list holds every pair (i, j), i < j by slot, not both fixed, whose surfaces are closer than
+//! the skin: `|x_i - x_j| < r_i + r_j + skin`. It stays valid until some grain has moved more than
+//! half the skin since the build (then no pair outside the list can have come into contact), so it
+//! is rebuilt only then, or when grains were added or removed. Building bins the grains into
+//! cubic cells of side `2 r_max + skin` and compares each grain with the 3^D cells around it.
+//!
+//! Each pair carries its contact state ([`PairState`]: the tangential displacement and whether it
+//! touched at the last evaluation). A rebuild carries the state of every touching pair over to
+//! the new list by the grains' stable ids, so contact history survives rebuilds, removals and
+//! reordering of the grain arrays. The list knows nothing of the contact law.
+
+use super::dim::{Dim, Linear};
+use super::grain::Grains;
+use std::collections::HashMap;
+
+/// The history of one contact, kept while the two surfaces touch.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PairState<D: Dim> {
+    /// Tangential displacement Psi [d] in the contact's tangent frame.
+    pub psi: D::Tangent,
+    /// Whether the pair overlapped at the last force evaluation.
+    pub touching: bool,
+}
+
+/// A Verlet neighbour list in compressed-row form: the partners of slot i are
+/// `partner[start[i]..start[i + 1]]`, each with its `state`.
+#[derive(Clone, Debug)]
+pub struct NeighborList<D: Dim> {
+    /// Skin [d]: extra distance beyond contact kept in the list.
+    pub skin: f64,
+    /// Row starts, length `n + 1`.
+    pub start: Vec<u32>,
+    /// Partner slots, all greater than their row's slot.
+    pub partner: Vec<u32>,
+    /// Contact state per listed pair.
+    pub state: Vec<PairState<D>>,
+    /// Number of builds so far.
+    pub builds: u64,
+    x_at_build: Vec<D::Vector>,
+    id_at_build: Vec<u32>,
+    cell_of: Vec<u32>,
+    cell_start: Vec<u32>,
+    cell_items: Vec<u32>,
+    carry: HashMap<(u32, u32), D::Tangent>,
+}
+
+impl<D: Dim> NeighborList<D> {
+    /// An empty list with the given skin [d] (must be > 0).
+    pub fn new(skin: f64) -> Self {
+        NeighborList {
+            skin,
+            start: vec![0],
+            partner: Vec::new(),
+            state: Vec::new(),
+            builds: 0,
+            x_at_build: Vec::new(),
+            id_at_build: Vec::new(),
+            cell_of: Vec::new(),
+            cell_start: Vec::new(),
+            cell_items: Vec::new(),
+            carry: HashMap::new(),
+        }
+    }
+
+    /// True when the list may have become incomplete: the grain count changed since the build, or
+    /// a grain moved more than half the skin.
+    pub fn needs_rebuild(&self, grains: &Grains<D>) -> bool {
+        if grains.len() != self.x_at_build.len() || self.builds == 0 {
+            return true;
+        }
+        let limit = 0.25 * self.skin * self.skin;
+        grains
+            .x
+            .iter()
+            .zip(&self.x_at_build)
+            .any(|(&x, &x0)| (x - x0).norm2() > limit)
+    }
+
+    /// Number of listed pairs.
+    pub fn len(&self) -> usize {
+        self.partner.len()
+    }
+
+    /// True when no pair is listed.
+    pub fn is_empty(&self) -> bool {
+        self.partner.is_empty()
+    }
+
+    /// The pairs that touch now, keyed by (smaller id, larger id), with their tangential
+    /// displacement (for state files).
+    pub fn touching(&self) -> Vec<((u32, u32), D::Tangent)> {
+        let mut out = Vec::new();
+        for i in 0..self.start.len() - 1 {
+            for k in self.start[i] as usize..self.start[i + 1] as usize {
+                if self.state[k].touching {
+                    let (a, b) = (
+                        self.id_at_build[i],
+                        self.id_at_build[self.partner[k] as usize],
+                    );
+                    out.push((key(a, b), self.state[k].psi));
+                }
+            }
+        }
+        out.sort_by_key(|e| e.0);
+        out
+    }
+
+    /// Seeds the list with contact histories (from a state file): applied at the next build.
+    pub fn preload(&mut self, contacts: &[((u32, u32), D::Tangent)]) {
+        self.carry.clear();
+        self.carry.extend(contacts.iter().copied());
+        self.builds = 0;
+        self.x_at_build.clear();
+    }
+
+    /// Rebuilds the list for the current grains, carrying touching pairs' state over by id.
+    pub fn build(&mut self, grains: &Grains<D>) {
+        // Remember the touching pairs of the old list, by id.
+        if self.builds > 0 {
+            self.carry.clear();
+            for i in 0..self.start.len() - 1 {
+                for k in self.start[i] as usize..self.start[i + 1] as usize {
+                    if self.state[k].touching {
+                        let j = self.partner[k] as usize;
+                        self.carry.insert(
+                            key(self.id_at_build[i], self.id_at_build[j]),
+                            self.state[k].psi,
+                        );
+                    }
+                }
+            }
+        }
+        let n = grains.len();
+        self.start.clear();
+        self.partner.clear();
+        self.state.clear();
+        self.start.push(0);
+        if n == 0 {
+            self.finish(grains);
+            return;
+        }
+
+        // Cell grid over the bounding box.
+        let r_max = grains.r.iter().cloned().fold(0.0, f64::max);
+        let side = 2.0 * r_max + self.skin;
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for &x in &grains.x {
+            for k in 0..D::D {
+                lo[k] = lo[k].min(D::get(x, k));
+                hi[k] = hi[k].max(D::get(x, k));
+            }
+        }
+        let mut dims = [1usize; 3];
+        for k in 0..D::D {
+            dims[k] = (((hi[k] - lo[k]) / side).floor() as usize + 1).max(1);
+        }
+        let n_cells: usize = dims.iter().product();
+        let cell_coord = |x: D::Vector| -> [usize; 3] {
+            let mut c = [0usize; 3];
+            for k in 0..D::D {
+                c[k] = (((D::get(x, k) - lo[k]) / side) as usize).min(dims[k] - 1);
+            }
+            c
+        };
+        let flat = |c: [usize; 3]| c[0] + dims[0] * (c[1] + dims[1] * c[2]);
+
+        // Counting sort of grains into cells.
+        self.cell_of.clear();
+        self.cell_start.clear();
+        self.cell_start.resize(n_cells + 1, 0);
+        for &x in &grains.x {
+            let c = flat(cell_coord(x)) as u32;
+            self.cell_of.push(c);
+            self.cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..n_cells {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.cell_items.clear();
+        self.cell_items.resize(n, 0);
+        let mut fill = self.cell_start.clone();
+        for i in 0..n {
+            let c = self.cell_of[i] as usize;
+            self.cell_items[fill[c] as usize] = i as u32;
+            fill[c] += 1;
+        }
+
+        // Pairs: for each grain, the 3^D surrounding cells, partners of larger slot.
+        let mut row: Vec<u32> = Vec::new();
+        let span = |c: usize, k: usize| -> (usize, usize) {
+            if k >= D::D {
+                (0, 0)
+            } else {
+                (c.saturating_sub(1), (c + 1).min(dims[k] - 1))
+            }
+        };
+        for i in 0..n {
+            row.clear();
+            let ci = cell_coord(grains.x[i]);
+            let fixed_i = grains.is_fixed(i);
+            let (x0, x1) = span(ci[0], 0);
+            let (y0, y1) = span(ci[1], 1);
+            let (z0, z1) = span(ci[2], 2);
+            for cz in z0..=z1 {
+                for cy in y0..=y1 {
+                    for cx in x0..=x1 {
+                        let c = flat([cx, cy, cz]);
+                        for &j in &self.cell_items
+                            [self.cell_start[c] as usize..self.cell_start[c + 1] as usize]
+                        {
+                            let j_us = j as usize;
+                            if j_us <= i || (fixed_i && grains.is_fixed(j_us)) {
+                                continue;
+                            }
+                            let reach = grains.r[i] + grains.r[j_us] + self.skin;
+                            if (grains.x[j_us] - grains.x[i]).norm2() < reach * reach {
+                                row.push(j);
+                            }
+                        }
+                    }
+                }
+            }
+            row.sort_unstable();
+            for &j in &row {
+                let psi = self.carry.get(&key(grains.id[i], grains.id[j as usize]));
+                self.partner.push(j);
+                self.state.push(match psi {
+                    Some(&psi) => PairState {
+                        psi,
+                        touching: true,
+                    },
+                    None => PairState::default(),
+                });
+            }
+            self.start.push(self.partner.len() as u32);
+        }
+        self.finish(grains);
+    }
+
+    fn finish(&mut self, grains: &Grains<D>) {
+        self.x_at_build.clear();
+        self.x_at_build.extend_from_slice(&grains.x);
+        self.id_at_build.clear();
+        self.id_at_build.extend_from_slice(&grains.id);
+        self.carry.clear();
+        self.builds += 1;
+    }
+}
+
+#[inline(always)]
+fn key(a: u32, b: u32) -> (u32, u32) {
+    if a < b {
+        (a, b)
+    } else {
+        (b, a)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::dim::{Vec2, Vec3, D2, D3};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn brute<D: Dim>(g: &Grains<D>, skin: f64) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        for i in 0..g.len() {
+            for j in i + 1..g.len() {
+                if g.is_fixed(i) && g.is_fixed(j) {
+                    continue;
+                }
+                let reach = g.r[i] + g.r[j] + skin;
+                if (g.x[j] - g.x[i]).norm2() < reach * reach {
+                    out.push((i, j));
+                }
+            }
+        }
+        out
+    }
+
+    fn listed<D: Dim>(nl: &NeighborList<D>) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        for i in 0..nl.start.len() - 1 {
+            for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                out.push((i, nl.partner[k] as usize));
+            }
+        }
+        out.sort();
+        out
+    }
+
+    /// The cell-list build finds exactly the pairs an O(N^2) scan finds (2D and 3D, with fixed
+    /// grains, whose mutual pairs are left out).
+    #[test]
+    fn cell_build_equals_brute_force() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut g2: Grains<D2> = Grains::default();
+        let mut g3: Grains<D3> = Grains::default();
+        for k in 0..400 {
+            let d = rng.random_range(0.8..1.0);
+            let fixed = k % 10 == 0;
+            g2.push(
+                Vec2::new(rng.random_range(-10.0..10.0), rng.random_range(0.0..6.0)),
+                Vec2::zero(),
+                d,
+                fixed,
+            );
+            g3.push(
+                Vec3::new(
+                    rng.random_range(-4.0..4.0),
+                    rng.random_range(-4.0..4.0),
+                    rng.random_range(0.0..4.0),
+                ),
+                Vec3::zero(),
+                d,
+                fixed,
+            );
+        }
+        let mut n2 = NeighborList::<D2>::new(0.3);
+        n2.build(&g2);
+        assert_eq!(listed(&n2), brute(&g2, 0.3));
+        let mut n3 = NeighborList::<D3>::new(0.3);
+        n3.build(&g3);
+        assert_eq!(listed(&n3), brute(&g3, 0.3));
+    }
+
+    /// Touching pairs keep their tangential displacement when the list is rebuilt after grains are
+    /// removed (slots shift) — history follows ids, not slots.
+    #[test]
+    fn history_survives_rebuild_and_removal() {
+        let mut g: Grains<D2> = Grains::default();
+        for k in 0..5 {
+            g.push(Vec2::new(0.95 * k as f64, 0.0), Vec2::zero(), 1.0, false);
+        }
+        let mut nl = NeighborList::<D2>::new(0.2);
+        nl.build(&g);
+        for k in 0..nl.len() {
+            nl.state[k] = PairState {
+                psi: 0.1 * (k + 1) as f64,
+                touching: true,
+            };
+        }
+        let before: HashMap<_, _> = nl.touching().into_iter().collect();
+        let keep = [false, true, true, true, true];
+        g.retain(&keep);
+        nl.build(&g);
+        let after: HashMap<_, _> = nl.touching().into_iter().collect();
+        assert_eq!(after.len(), before.len() - 1);
+        for (k, psi) in after {
+            assert_eq!(before[&k], psi);
+        }
+    }
+}
