@@ -6,8 +6,19 @@
 //! manifest -> report.
 //! - [`dem`]: the engine (grains, contact law, neighbour list, integrator, scenes, state files),
 //!   generic over the dimension.
+//! - [`analysis`]: pure functions on plain series: spectra, exponent fits, modes, avalanche
+//!   lifetimes, f(w), angles; no dependency on the engine.
+//! - [`observe`]: what is sampled from a running scene (apex, k_l, k_r, N_l, N_r, KE map).
+//! - [`simulate`]: a free scene from a config: prepared (cached) pile, warm-up, sampled series.
 //!
 //! Units are the paper's: length d (the largest grain diameter), time sqrt(d/g), mass m (a grain
 //! of diameter d); energies in m g d.
 
+// The engine stores grains as a structure of arrays: one slot index reads several arrays at once,
+// which is what clippy's `needless_range_loop` would have rewritten into nested iterators.
+#![allow(clippy::needless_range_loop)]
+
+pub mod analysis;
 pub mod dem;
+pub mod observe;
+pub mod simulate;

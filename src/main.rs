@@ -2,8 +2,12 @@
 
 use clap::{Parser, Subcommand};
 use sandpile::dem::collision::{run_collision, Partner};
+use sandpile::dem::config::SceneConfig;
 use sandpile::dem::integrate::{default_dt, D_MIN};
 use sandpile::dem::{Dim, D2, D3};
+use sandpile::observe::write_atomic;
+use sandpile::simulate::{pile_cache_dir, run_2d};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -28,10 +32,10 @@ enum Command {
         #[arg(long, value_enum, default_value_t = Partner::Fixed)]
         partner: Partner,
         /// Impact speed [sqrt(g d)].
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
         speed: f64,
         /// Time step [sqrt(d/g)]; default: the scene default (shortest collision / 20).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         dt: Option<f64>,
         /// Grain diameter [d].
         #[arg(long, default_value_t = 1.0)]
@@ -39,6 +43,21 @@ enum Command {
         /// Where inside a step the grains touch, as a fraction of dt in [0, 1).
         #[arg(long, default_value_t = 0.37)]
         onset_phase: f64,
+    },
+    /// Averaged power spectrum of a column of CSV series (one replica per file) and its power-law
+    /// fit; prints one JSON object.
+    Spectrum(sandpile::analysis::cli::SpectrumArgs),
+    /// Runs a free scene from a TOML config (see experiments/scene2d.toml) and writes its series:
+    /// observables.csv, ke_map.csv, summary.json.
+    Simulate {
+        /// The scene config.
+        config: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Folder of cached prepared piles (default: $SANDPILE_STATE_DIR or state/).
+        #[arg(long)]
+        state_dir: Option<PathBuf>,
     },
 }
 
@@ -71,6 +90,31 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 other => return Err(format!("invalid `--dim` = {other}; allowed: 2 or 3").into()),
             };
             println!("{out}");
+        }
+        Command::Simulate {
+            config,
+            out,
+            state_dir,
+        } => {
+            let cfg = SceneConfig::load(&config)?;
+            if cfg.dim != 2 {
+                return Err(
+                    "`dim` = 3: the 3D scene is not implemented yet (issue 5); allowed: 2".into(),
+                );
+            }
+            let cache = state_dir.unwrap_or_else(pile_cache_dir);
+            let run = run_2d(&cfg, &cache)?;
+            run.series.write_csv(&out.join("observables.csv"))?;
+            if let Some(map) = &run.ke_map {
+                map.write_csv(&out.join("ke_map.csv"))?;
+            }
+            let summary = serde_json::to_string_pretty(&run.summary)?;
+            write_atomic(&out.join("summary.json"), summary.as_bytes())?;
+            println!("{summary}");
+        }
+        Command::Spectrum(args) => {
+            let out = sandpile::analysis::cli::run_spectrum(&args)?;
+            println!("{}", serde_json::to_string_pretty(&out)?);
         }
     }
     Ok(())

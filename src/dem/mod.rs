@@ -8,6 +8,7 @@
 //! [`state`] (save and load).
 
 pub mod collision;
+pub mod config;
 pub mod contact;
 pub mod dim;
 pub mod error;
@@ -15,6 +16,8 @@ pub mod force;
 pub mod grain;
 pub mod integrate;
 pub mod neighbor;
+pub mod scene;
+pub mod state;
 pub mod wall;
 
 pub use contact::ContactParams;

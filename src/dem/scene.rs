@@ -1,0 +1,343 @@
+//! Scenes: the table, the feeder, the removal of grains that fall off, and the preparation of an
+//! initial pile (SPEC.md, Scene).
+//!
+//! - 2D table: `round(w)` fixed grains of diameter 1 touching side by side along the x axis,
+//!   centred on the origin (centres at y = 0; the table's top is y = 0.5).
+//! - Feeder: one grain every T (whether or not an avalanche is running), diameter uniform in
+//!   (0.8, 1), released at rest at height H above the pile's surface directly below the feed point
+//!   (the 2D rule) or at H above the table (the 3D rule). The surface is the top of the highest
+//!   grain of the pile (a fixed grain, or a mobile grain touching another) under the feed point.
+//!   If the release point overlaps a grain (grains fed faster than they fall away), the release
+//!   waits for the first step at which it is free; [`FeedStats::delayed`] counts such steps.
+//! - Removal: mobile grains whose centre falls below `kill_height` (one diameter below the table's
+//!   centres) have left the table and are removed.
+//! - Initial pile: grains on a hexagonal lattice filling a triangle of slope `fill_angle_deg` over
+//!   the table, dropped and left to settle until the fastest grain is slower than `settle_speed`.
+
+use super::config::{FeedPoint, PileConfig, Release, SceneConfig};
+use super::dim::{Dim, Linear};
+use super::error::DemError;
+use super::integrate::World;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha12Rng;
+use serde::{Deserialize, Serialize};
+
+/// Diameter range of mobile grains [d].
+pub const DIAMETER_RANGE: (f64, f64) = (0.8, 1.0);
+
+/// Counters of the feeder and the removal.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FeedStats {
+    /// Grains released.
+    pub fed: u64,
+    /// Grains removed after falling off the table.
+    pub removed: u64,
+    /// Steps a due release waited because its point was occupied.
+    pub delayed: u64,
+}
+
+/// The feeder: when and where the next grain is released.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Feeder {
+    /// Feed interval T [sqrt(d/g)].
+    pub interval: f64,
+    /// Release height H [d].
+    pub height: f64,
+    /// Horizontal feed point rule.
+    pub point: FeedPoint,
+    /// Release rule.
+    pub release: Release,
+    /// Time of the next release [sqrt(d/g)].
+    pub next_time: f64,
+    /// Whether feeding is on.
+    pub enabled: bool,
+}
+
+/// A world with a table, a feeder and removal: what experiments run.
+pub struct Scene<D: Dim> {
+    /// Grains, walls, contacts, time.
+    pub world: World<D>,
+    /// Table width w [d].
+    pub width: f64,
+    /// Height of the table's top surface [d].
+    pub table_top: f64,
+    /// Mobile grains below this height are removed [d].
+    pub kill_height: f64,
+    /// The feeder.
+    pub feeder: Feeder,
+    /// Counters.
+    pub stats: FeedStats,
+    rng: ChaCha12Rng,
+    /// Feed x_f drawn while the release waited.
+    pending_point: Option<D::Vector>,
+}
+
+/// Steps between two removal checks (removal is not time-critical: a grain that has fallen off
+/// keeps falling freely until removed).
+const REMOVAL_CHECK_STEPS: u64 = 64;
+
+impl<D: Dim> Scene<D> {
+    /// The feeder configured by `cfg`, first release at `t0 + T`.
+    pub fn feeder_from(cfg: &SceneConfig, t0: f64) -> Feeder {
+        Feeder {
+            interval: cfg.feed_interval,
+            height: cfg.release_height,
+            point: cfg.feed,
+            release: cfg.release,
+            next_time: t0 + cfg.feed_interval,
+            enabled: true,
+        }
+    }
+
+    /// A scene from its parts; `rng_seed` drives grain sizes and feed points.
+    pub fn from_world(world: World<D>, width: f64, feeder: Feeder, rng_seed: u64) -> Self {
+        Scene {
+            world,
+            width,
+            table_top: 0.5,
+            kill_height: -1.0,
+            feeder,
+            stats: FeedStats::default(),
+            rng: ChaCha12Rng::seed_from_u64(rng_seed),
+            pending_point: None,
+        }
+    }
+
+    /// The random stream's position, for state files.
+    pub fn rng_word_pos(&self) -> u128 {
+        self.rng.get_word_pos()
+    }
+
+    /// Restores the random stream's position.
+    pub fn set_rng_word_pos(&mut self, pos: u128) {
+        self.rng.set_word_pos(pos);
+    }
+
+    /// Draws a mobile grain diameter, uniform in (0.8, 1) [d].
+    pub fn draw_diameter(&mut self) -> f64 {
+        self.rng.random_range(DIAMETER_RANGE.0..DIAMETER_RANGE.1)
+    }
+
+    fn draw_feed_point(&mut self) -> D::Vector {
+        let half = 0.5 * self.width;
+        let x = match self.feeder.point {
+            FeedPoint::Point { x } => x,
+            FeedPoint::Uniform {
+                exclude_half_width: we,
+            } => {
+                // Uniform over [-w/2, -w_e] U [w_e, w/2].
+                let u = self.rng.random_range(0.0..1.0) * 2.0 * (half - we);
+                if u < half - we {
+                    -half + u
+                } else {
+                    we + (u - (half - we))
+                }
+            }
+        };
+        let mut c = [0.0; 3];
+        c[0] = x;
+        D::from_slice(&c[..D::D])
+    }
+
+    /// Height of the pile's surface above the horizontal point `p` (height component ignored): the
+    /// top of the highest fixed grain or touching mobile grain whose disc covers `p`; the table's
+    /// top if none does.
+    pub fn surface_height(&self, p: D::Vector) -> f64 {
+        let g = &self.world.grains;
+        let mut top = self.table_top;
+        for i in 0..g.len() {
+            if !(g.is_fixed(i) || g.n_contacts[i] > 0) {
+                continue;
+            }
+            let rel = g.x[i] - p;
+            let h = D::height(rel);
+            let lateral2 = rel.norm2() - h * h;
+            let r = g.r[i];
+            if lateral2 < r * r {
+                top = top.max(D::height(g.x[i]) + (r * r - lateral2).sqrt());
+            }
+        }
+        top
+    }
+
+    /// Releases a grain if one is due and its release point is free.
+    fn feed(&mut self) {
+        if !self.feeder.enabled || self.world.t + 0.5 * self.world.dt < self.feeder.next_time {
+            return;
+        }
+        let p = match self.pending_point {
+            Some(p) => p,
+            None => {
+                let p = self.draw_feed_point();
+                self.pending_point = Some(p);
+                p
+            }
+        };
+        let base = match self.feeder.release {
+            Release::AboveSurface => self.surface_height(p),
+            Release::AboveTable => self.table_top,
+        };
+        let pos = p + D::up() * (base + self.feeder.height);
+        // The occupancy test uses the largest diameter, so the diameter can be drawn after it.
+        let g = &self.world.grains;
+        let reach = DIAMETER_RANGE.1 * 0.5;
+        let occupied = (0..g.len()).any(|i| {
+            let rr = g.r[i] + reach;
+            (g.x[i] - pos).norm2() < rr * rr
+        });
+        if occupied {
+            self.stats.delayed += 1;
+            return;
+        }
+        let d = self.draw_diameter();
+        self.world.add_grain(pos, D::Vector::zero(), d, false);
+        self.pending_point = None;
+        self.stats.fed += 1;
+        self.feeder.next_time += self.feeder.interval;
+    }
+
+    /// Removes mobile grains that fell below `kill_height`.
+    pub fn remove_fallen(&mut self) {
+        let g = &self.world.grains;
+        let kill = self.kill_height;
+        let fallen = (0..g.len()).any(|i| !g.is_fixed(i) && D::height(g.x[i]) < kill);
+        if fallen {
+            let keep: Vec<bool> = (0..g.len())
+                .map(|i| g.is_fixed(i) || D::height(g.x[i]) >= kill)
+                .collect();
+            let removed = keep.iter().filter(|k| !**k).count() as u64;
+            self.world.retain(&keep);
+            self.stats.removed += removed;
+        }
+    }
+
+    /// Advances one step: feed if due, step, remove fallen grains periodically.
+    pub fn step(&mut self) {
+        self.feed();
+        self.world.step();
+        if self.world.steps.is_multiple_of(REMOVAL_CHECK_STEPS) {
+            self.remove_fallen();
+        }
+    }
+
+    /// Runs for `duration` [sqrt(d/g)], calling `sample` every `sample_dt` (at the first step whose
+    /// time reaches each sample time; the first sample after one interval). Checks for blow-up at
+    /// every sample.
+    pub fn run(
+        &mut self,
+        duration: f64,
+        sample_dt: f64,
+        mut sample: impl FnMut(&Scene<D>),
+    ) -> Result<(), DemError> {
+        let dt = self.world.dt;
+        let steps = (duration / dt).round() as u64;
+        let per_sample = ((sample_dt / dt).round() as u64).max(1);
+        for s in 1..=steps {
+            self.step();
+            if s.is_multiple_of(per_sample) {
+                self.world.check_finite()?;
+                sample(self);
+            }
+        }
+        self.world.check_finite()
+    }
+
+    /// Number of mobile grains.
+    pub fn mobile_count(&self) -> usize {
+        let g = &self.world.grains;
+        (0..g.len()).filter(|&i| !g.is_fixed(i)).count()
+    }
+
+    /// Largest speed of a mobile grain [sqrt(g d)].
+    pub fn max_speed(&self) -> f64 {
+        let g = &self.world.grains;
+        (0..g.len())
+            .filter(|&i| !g.is_fixed(i))
+            .map(|i| g.v[i].norm())
+            .fold(0.0, f64::max)
+    }
+}
+
+/// Builds the 2D table: `round(w)` fixed diameter-1 grains touching along x, centred on 0.
+pub fn add_table_2d(world: &mut World<super::dim::D2>, width: f64) {
+    let n = width.round() as usize;
+    for k in 0..n {
+        let x = -0.5 * n as f64 + 0.5 + k as f64;
+        world.add_grain(
+            super::dim::Vec2::new(x, 0.0),
+            super::dim::Vec2::zero(),
+            1.0,
+            true,
+        );
+    }
+}
+
+/// Fills a triangle of slope `pile.fill_angle_deg` over a 2D table of width w with grains on a
+/// hexagonal lattice of spacing 1.02 d (no initial overlaps), diameters from the scene's stream.
+pub fn fill_triangle_2d(scene: &mut Scene<super::dim::D2>, pile: &PileConfig) {
+    use super::dim::Vec2;
+    let half = 0.5 * scene.width;
+    let slope = pile.fill_angle_deg.to_radians().tan();
+    let a = 1.02;
+    let row_h = a * 3f64.sqrt() / 2.0;
+    let y0 = scene.table_top + 0.5 * a + 0.01;
+    let mut row = 0;
+    loop {
+        let y = y0 + row as f64 * row_h;
+        let half_row = half - 0.5 - (y - y0) / slope;
+        if half_row < 0.0 {
+            break;
+        }
+        let offset = if row % 2 == 0 { 0.0 } else { 0.5 * a };
+        let mut x = -half + 0.5 + offset;
+        while x <= half - 0.5 {
+            if x.abs() <= half_row {
+                let d = scene.draw_diameter();
+                scene
+                    .world
+                    .add_grain(Vec2::new(x, y), Vec2::zero(), d, false);
+            }
+            x += a;
+        }
+        row += 1;
+    }
+}
+
+/// Builds a 2D scene from a config: the table, an initial pile settled from a lattice (no
+/// feeding while it settles), and the feeder, whose first release is one T after the pile is
+/// ready. The pile's time origin is reset to 0.
+pub fn build_scene_2d(cfg: &SceneConfig) -> Result<Scene<super::dim::D2>, DemError> {
+    cfg.validate()?;
+    let mut world = World::new(cfg.params(), cfg.time_step(), true);
+    add_table_2d(&mut world, cfg.width);
+    let mut feeder = Scene::<super::dim::D2>::feeder_from(cfg, 0.0);
+    feeder.enabled = false;
+    let mut scene = Scene::from_world(world, cfg.width, feeder, cfg.seed);
+    fill_triangle_2d(&mut scene, &cfg.pile);
+    settle(&mut scene, &cfg.pile)?;
+    scene.world.t = 0.0;
+    scene.world.steps = 0;
+    scene.feeder = Scene::<super::dim::D2>::feeder_from(cfg, 0.0);
+    scene.stats = FeedStats::default();
+    Ok(scene)
+}
+
+/// Runs without feeding until the fastest grain is slower than `pile.settle_speed` (checked every
+/// 0.5 time units, after at least 5), or `pile.settle_max_time` has passed.
+pub fn settle<D: Dim>(scene: &mut Scene<D>, pile: &PileConfig) -> Result<(), DemError> {
+    let was = scene.feeder.enabled;
+    scene.feeder.enabled = false;
+    let t0 = scene.world.t;
+    loop {
+        scene.run(0.5, 0.5, |_| {})?;
+        let elapsed = scene.world.t - t0;
+        if (elapsed >= 5.0 && scene.max_speed() < pile.settle_speed)
+            || elapsed >= pile.settle_max_time
+        {
+            break;
+        }
+    }
+    scene.remove_fallen();
+    scene.feeder.enabled = was;
+    Ok(())
+}

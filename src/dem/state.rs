@@ -1,0 +1,130 @@
+//! State files: a scene saved as versioned JSON (grains, contact histories, time, feeder, the
+//! random stream's position), so experiments start from a prepared pile and runs can resume.
+//! Floats are written in their shortest round-trip form, so a loaded state continues
+//! bit-identically. Files are written atomically.
+
+use super::config::SceneConfig;
+use super::dim::Dim;
+use super::error::DemError;
+use super::grain::{GrainRecord, Grains};
+use super::integrate::World;
+use super::scene::{FeedStats, Feeder, Scene};
+use crate::observe::write_atomic;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Format tag and version written into every state file.
+pub const FORMAT: &str = "sandpile-state";
+/// Current state file version.
+pub const VERSION: u32 = 1;
+
+/// Everything needed to continue a scene.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct SceneState<D: Dim> {
+    /// Always [`FORMAT`].
+    pub format: String,
+    /// [`VERSION`] of the writer.
+    pub version: u32,
+    /// "2d" or "3d".
+    pub dim: String,
+    /// The config the scene was built from.
+    pub config: SceneConfig,
+    /// Simulated time [sqrt(d/g)].
+    pub t: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Time step [sqrt(d/g)].
+    pub dt: f64,
+    /// Table width [d].
+    pub width: f64,
+    /// The grains.
+    pub grains: Vec<GrainRecord<D>>,
+    /// Touching grain pairs: (id, id, Psi).
+    pub contacts: Vec<(u32, u32, D::Tangent)>,
+    /// Touching wall contacts: (wall, id, Psi).
+    pub wall_contacts: Vec<(usize, u32, D::Tangent)>,
+    /// The feeder.
+    pub feeder: Feeder,
+    /// Feed counters.
+    pub stats: FeedStats,
+    /// Position of the scene's random stream.
+    pub rng_word_pos: u128,
+}
+
+impl<D: Dim> SceneState<D> {
+    /// Captures a scene.
+    pub fn capture(scene: &Scene<D>, config: &SceneConfig) -> Self {
+        let w = &scene.world;
+        SceneState {
+            format: FORMAT.into(),
+            version: VERSION,
+            dim: D::NAME.into(),
+            config: config.clone(),
+            t: w.t,
+            steps: w.steps,
+            dt: w.dt,
+            width: scene.width,
+            grains: w.grains.records(),
+            contacts: w
+                .neighbors
+                .touching()
+                .into_iter()
+                .map(|((a, b), p)| (a, b, p))
+                .collect(),
+            wall_contacts: w.wall_contacts(),
+            feeder: scene.feeder.clone(),
+            stats: scene.stats,
+            rng_word_pos: scene.rng_word_pos(),
+        }
+    }
+
+    /// Rebuilds the scene (walls must be re-added by the caller's scene builder before
+    /// [`World::set_wall_contacts`] matters; 2D scenes have none).
+    pub fn restore(&self) -> Scene<D> {
+        let cfg = &self.config;
+        let mut world = World::new(cfg.params(), self.dt, true);
+        world.t = self.t;
+        world.steps = self.steps;
+        let contacts: Vec<_> = self.contacts.iter().map(|&(a, b, p)| ((a, b), p)).collect();
+        world.set_grains(Grains::from_records(&self.grains), &contacts);
+        world.set_wall_contacts(&self.wall_contacts);
+        let mut scene = Scene::from_world(world, self.width, self.feeder.clone(), cfg.seed);
+        scene.stats = self.stats;
+        scene.set_rng_word_pos(self.rng_word_pos);
+        scene
+    }
+
+    /// Writes the state as JSON, atomically.
+    pub fn save(&self, path: &Path) -> Result<(), DemError> {
+        let text = serde_json::to_string(self).map_err(|e| DemError::State {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        write_atomic(path, text.as_bytes()).map_err(|e| DemError::io(path, e))
+    }
+
+    /// Reads a state file, checking its format, version and dimension.
+    pub fn load(path: &Path) -> Result<Self, DemError> {
+        let text = std::fs::read_to_string(path).map_err(|e| DemError::io(path, e))?;
+        let bad = |message: String| DemError::State {
+            path: path.to_path_buf(),
+            message,
+        };
+        let head: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        if head.get("format").and_then(|f| f.as_str()) != Some(FORMAT) {
+            return Err(bad(format!("not a {FORMAT} file")));
+        }
+        let version = head.get("version").and_then(|v| v.as_u64()).unwrap_or(0);
+        if version != VERSION as u64 {
+            return Err(bad(format!(
+                "version {version}; this build reads version {VERSION}"
+            )));
+        }
+        if head.get("dim").and_then(|d| d.as_str()) != Some(D::NAME) {
+            return Err(bad(format!("not a {} state", D::NAME)));
+        }
+        serde_json::from_value(head).map_err(|e| bad(e.to_string()))
+    }
+}
