@@ -9,6 +9,9 @@
 //! - [`analysis`]: pure functions on plain series: spectra, exponent fits, modes, avalanche
 //!   lifetimes, f(w), angles; no dependency on the engine.
 //! - [`observe`]: what is sampled from a running scene (apex, k_l, k_r, N_l, N_r, KE map).
+//! - [`experiment`]: the framework: profiles, seeds, parallel cached tasks, manifests, plots,
+//!   results beside the paper's numbers, the report, goldens.
+//! - [`experiments`]: one module per figure or table of the paper, composed from the parts above.
 //! - [`simulate`]: a free scene from a config: prepared (cached) pile, warm-up, sampled series.
 //!
 //! Units are the paper's: length d (the largest grain diameter), time sqrt(d/g), mass m (a grain
@@ -20,5 +23,7 @@
 
 pub mod analysis;
 pub mod dem;
+pub mod experiment;
+pub mod experiments;
 pub mod observe;
 pub mod simulate;

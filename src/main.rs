@@ -5,7 +5,7 @@ use sandpile::dem::collision::{run_collision, Partner};
 use sandpile::dem::config::SceneConfig;
 use sandpile::dem::integrate::{default_dt, D_MIN};
 use sandpile::dem::{Dim, D2, D3};
-use sandpile::observe::write_atomic;
+use sandpile::experiment::atomic::write_atomic;
 use sandpile::simulate::{pile_cache_dir, run_2d};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -47,6 +47,9 @@ enum Command {
     /// Averaged power spectrum of a column of CSV series (one replica per file) and its power-law
     /// fit; prints one JSON object.
     Spectrum(sandpile::analysis::cli::SpectrumArgs),
+    /// Experiments: run, list, verify, report.
+    #[command(flatten)]
+    Experiment(sandpile::experiment::cli::Command),
     /// Runs a free scene from a TOML config (see experiments/scene2d.toml) and writes its series:
     /// observables.csv, ke_map.csv, summary.json.
     Simulate {
@@ -76,6 +79,18 @@ fn collide<D: Dim>(
 
 fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
     match cli.command {
+        Command::Experiment(command) => {
+            let registry = sandpile::experiments::registry();
+            let cli = sandpile::experiment::cli::Cli { command };
+            match sandpile::experiment::cli::dispatch(&cli, &registry) {
+                Ok(out) => {
+                    if !out.is_empty() {
+                        println!("{out}");
+                    }
+                }
+                Err(e) => return Err(Box::new(ExperimentFailure(e))),
+            }
+        }
         Command::Collide {
             dim,
             partner,
@@ -120,12 +135,34 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
+/// An experiment command's error, kept whole so its exit code survives.
+#[derive(Debug)]
+struct ExperimentFailure(sandpile::experiment::ExperimentError);
+
+impl std::fmt::Display for ExperimentFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl std::error::Error for ExperimentFailure {}
+
+/// Exit codes: 0 success; 2 bad input or a failed run; for experiment commands the framework's
+/// codes (1 failure, 2 config or usage, 3 verify mismatch, 4 missing dependency).
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
-            ExitCode::from(2)
+            let mut src = e.source();
+            while let Some(s) = src {
+                eprintln!("  caused by: {s}");
+                src = s.source();
+            }
+            match e.downcast_ref::<ExperimentFailure>() {
+                Some(f) => ExitCode::from(f.0.exit_code()),
+                None => ExitCode::from(2),
+            }
         }
     }
 }

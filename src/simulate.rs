@@ -9,7 +9,9 @@ use crate::dem::dim::D2;
 use crate::dem::error::DemError;
 use crate::dem::scene::{build_scene_2d, Scene};
 use crate::dem::state::SceneState;
-use crate::observe::{ke_bins, sample, Series};
+use crate::experiment::atomic::write_atomic;
+use crate::experiment::Table;
+use crate::observe::{ke_bins, sample, OBSERVABLE_COLUMNS};
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
@@ -44,10 +46,15 @@ pub fn prepared_scene_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<Scene<D2
     cfg.validate()?;
     let path = cache_dir.join(format!("{}.json", pile_key(cfg)));
     let mut scene = if path.exists() {
-        SceneState::<D2>::load(&path)?.restore()
+        let text = std::fs::read_to_string(&path).map_err(|e| DemError::io(&path, e))?;
+        SceneState::<D2>::from_json(&text, &path)?.restore()
     } else {
         let scene = build_scene_2d(cfg)?;
-        SceneState::capture(&scene, cfg).save(&path)?;
+        let text = SceneState::capture(&scene, cfg).to_json();
+        write_atomic(&path, text.as_bytes()).map_err(|e| DemError::State {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
         scene
     };
     scene.feeder = Scene::<D2>::feeder_from(cfg, scene.world.t);
@@ -56,10 +63,10 @@ pub fn prepared_scene_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<Scene<D2
 
 /// What a run produced.
 pub struct RunOutput {
-    /// The observables, one row per sample.
-    pub series: Series,
+    /// The observables ([`OBSERVABLE_COLUMNS`]), one row per sample.
+    pub series: Table,
     /// Kinetic energy per x bin, one row per sample (first column t), if enabled.
-    pub ke_map: Option<Series>,
+    pub ke_map: Option<Table>,
     /// Summary numbers.
     pub summary: RunSummary,
 }
@@ -101,41 +108,40 @@ pub fn run_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput, DemError
         })?;
     }
     let t0 = scene.world.t;
-    let mut series = Series::observables();
     let n_bins = if cfg.ke_bin_width > 0.0 {
         (cfg.width / cfg.ke_bin_width).ceil() as usize
     } else {
         0
     };
-    let mut ke_map = (n_bins > 0).then(|| {
-        let names: Vec<String> = (0..n_bins)
-            .map(|k| {
-                format!(
-                    "ke_x{:+.1}",
-                    -0.5 * n_bins as f64 * cfg.ke_bin_width + (k as f64 + 0.5) * cfg.ke_bin_width
-                )
-            })
-            .collect();
-        let mut header: Vec<(&str, &str)> = vec![("t", "sqrt(d/g)")];
-        header.extend(names.iter().map(|n| (n.as_str(), "m g d")));
-        Series::new(&header)
-    });
+    let mut rows: Vec<[f64; 8]> = Vec::new();
+    let mut map_rows: Vec<Vec<f64>> = vec![Vec::new(); n_bins];
+    let mut map_t = Vec::new();
     let mut bins = Vec::new();
-    let mut row = Vec::new();
     scene.run(cfg.duration, cfg.sample_dt, |s| {
         let t = s.world.t - t0;
-        let mut smp = sample(&s.world.grains, t);
-        smp.t = t;
-        series.push_sample(&smp);
-        if let Some(map) = ke_map.as_mut() {
+        rows.push(sample(&s.world.grains, t).values());
+        if n_bins > 0 {
             ke_bins(&s.world.grains, cfg.ke_bin_width, n_bins, &mut bins);
-            row.clear();
-            row.push(t);
-            row.extend_from_slice(&bins);
-            map.push(&row);
+            map_t.push(t);
+            for (col, &v) in map_rows.iter_mut().zip(&bins) {
+                col.push(v);
+            }
         }
         particle_steps += count(s) * (cfg.sample_dt / s.world.dt);
     })?;
+    let mut series = Table::new();
+    for (k, (name, unit)) in OBSERVABLE_COLUMNS.iter().enumerate() {
+        series = series.with(*name, *unit, rows.iter().map(|r| r[k]).collect());
+    }
+    let ke_map = (n_bins > 0).then(|| {
+        let mut map = Table::new().with("t", "sqrt(d/g)", map_t);
+        let lo = -0.5 * n_bins as f64 * cfg.ke_bin_width;
+        for (k, col) in map_rows.into_iter().enumerate() {
+            let centre = lo + (k as f64 + 0.5) * cfg.ke_bin_width;
+            map = map.with(format!("ke_x{centre:+.1}"), "m g d", col);
+        }
+        map
+    });
     let wall = start.elapsed().as_secs_f64();
     let summary = RunSummary {
         grains: scene.mobile_count(),

@@ -50,9 +50,31 @@ pub fn shortest_collision_time(p: &ContactParams, d_min: f64) -> f64 {
 }
 
 /// The default time step [sqrt(d/g)]: the shortest collision time / [`STEPS_PER_COLLISION`].
-/// 2D set: t_c = 0.01016, dt = 2.03e-4; 3D set (over-damped pair): t_c = 0.00900, dt = 1.80e-4.
+/// 2D set: t_c = 0.010158, dt = 2.0315e-4; 3D set (over-damped pair): t_c = 0.0089963,
+/// dt = 1.7992e-4.
+///
+/// The value is rounded down to 5 significant digits with plain arithmetic: the collision time
+/// comes through libm functions (atan2, exp, ln) whose last bit may differ between platforms, and
+/// the raw trajectories must not.
 pub fn default_dt(p: &ContactParams, d_min: f64) -> f64 {
-    shortest_collision_time(p, d_min) / STEPS_PER_COLLISION
+    floor_significant(shortest_collision_time(p, d_min) / STEPS_PER_COLLISION, 5)
+}
+
+/// `x` > 0 rounded down to `digits` significant digits, by multiplications by 10 only (exactly
+/// reproducible on every IEEE-754 machine, unlike log10/powf).
+pub fn floor_significant(x: f64, digits: u32) -> f64 {
+    if !(x.is_finite() && x > 0.0) {
+        return x;
+    }
+    let (lo, hi) = (10f64.powi(digits as i32 - 1), 10f64.powi(digits as i32));
+    let mut scale = 1.0;
+    while x * scale < lo {
+        scale *= 10.0;
+    }
+    while x * scale >= hi {
+        scale /= 10.0;
+    }
+    (x * scale).floor() / scale
 }
 
 /// Checks a time step against the collision time: `0 < dt <= t_c / 5`.

@@ -277,7 +277,8 @@ pub fn add_table_2d(world: &mut World<super::dim::D2>, width: f64) {
 pub fn fill_triangle_2d(scene: &mut Scene<super::dim::D2>, pile: &PileConfig) {
     use super::dim::Vec2;
     let half = 0.5 * scene.width;
-    let slope = pile.fill_angle_deg.to_radians().tan();
+    // tan comes from libm: rounded to 12 digits so that the lattice is the same on every platform.
+    let slope = (pile.fill_angle_deg.to_radians().tan() * 1e12).round() / 1e12;
     let a = 1.02;
     let row_h = a * 3f64.sqrt() / 2.0;
     let y0 = scene.table_top + 0.5 * a + 0.01;

@@ -1,7 +1,8 @@
 //! State files: a scene saved as versioned JSON (grains, contact histories, time, feeder, the
 //! random stream's position), so experiments start from a prepared pile and runs can resume.
 //! Floats are written in their shortest round-trip form, so a loaded state continues
-//! bit-identically. Files are written atomically.
+//! bit-identically. The engine only turns states into text and back; writing the file
+//! (atomically) is the caller's.
 
 use super::config::SceneConfig;
 use super::dim::Dim;
@@ -9,9 +10,7 @@ use super::error::DemError;
 use super::grain::{GrainRecord, Grains};
 use super::integrate::World;
 use super::scene::{FeedStats, Feeder, Scene};
-use crate::observe::write_atomic;
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
 /// Format tag and version written into every state file.
 pub const FORMAT: &str = "sandpile-state";
@@ -95,24 +94,19 @@ impl<D: Dim> SceneState<D> {
         scene
     }
 
-    /// Writes the state as JSON, atomically.
-    pub fn save(&self, path: &Path) -> Result<(), DemError> {
-        let text = serde_json::to_string(self).map_err(|e| DemError::State {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        write_atomic(path, text.as_bytes()).map_err(|e| DemError::io(path, e))
+    /// The state as JSON text.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("a scene state always serialises")
     }
 
-    /// Reads a state file, checking its format, version and dimension.
-    pub fn load(path: &Path) -> Result<Self, DemError> {
-        let text = std::fs::read_to_string(path).map_err(|e| DemError::io(path, e))?;
+    /// Parses a state from JSON text, checking its format, version and dimension; `origin` names
+    /// the source in errors.
+    pub fn from_json(text: &str, origin: &std::path::Path) -> Result<Self, DemError> {
         let bad = |message: String| DemError::State {
-            path: path.to_path_buf(),
+            path: origin.to_path_buf(),
             message,
         };
-        let head: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        let head: serde_json::Value = serde_json::from_str(text).map_err(|e| bad(e.to_string()))?;
         if head.get("format").and_then(|f| f.as_str()) != Some(FORMAT) {
             return Err(bad(format!("not a {FORMAT} file")));
         }

@@ -1,0 +1,388 @@
+//! The command line: `sandpile run | list | verify | report`, as clap structs and functions.
+//!
+//! The binary's `main` only supplies the registry:
+//!
+//! ```ignore
+//! fn main() -> std::process::ExitCode {
+//!     sandpile::experiment::cli::main_with(&sandpile::experiments::registry())
+//! }
+//! ```
+//!
+//! - `sandpile run <name|target> [--profile ci|quick|paper] [--out DIR] [--threads N] [--fresh]
+//!   [--with-deps] [--shard I/N] [--no-progress]` runs one experiment. The default output
+//!   directory is `<reports root>/<profile>/<name>/`, where the reports root is
+//!   `$SANDPILE_REPORTS_DIR` or else `<crate dir>/reports` (see [`reports_root`]); experiments it
+//!   depends on are read from sibling directories. `--with-deps` first runs every dependency
+//!   whose output is missing, modified or made with another config.
+//! - `sandpile list` prints the experiments with their make targets and whether each has a
+//!   complete run at the profile.
+//! - `sandpile verify DIR` re-hashes the files of one experiment directory, or of every
+//!   experiment directory below DIR (e.g. `reports/quick`); a mismatch is an error (exit 3).
+//! - `sandpile report [--profile P]` rebuilds `reports/<profile>/index.html` and `index.md`.
+//!
+//! Exit codes ([`ExperimentError::exit_code`]): 0 success (also a finished `--shard`), 1 run
+//! failure, 2 bad config or usage, 3 verification mismatch, 4 missing dependency.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand};
+
+use super::context::Shard;
+use super::error::{ExperimentError, Result};
+use super::manifest::{verify as verify_dir, Manifest, VerifyReport, MANIFEST_FILE};
+use super::profile::{experiments_dir, ExperimentConfig, Profile};
+use super::report::{build_report, experiment_dir, reports_root, ReportPaths};
+use super::runner::{run_experiment_with, Registry, RunOptions};
+
+/// `sandpile`: regenerate the figures and tables of Urabe's sandpile paper.
+#[derive(Debug, Parser)]
+#[command(name = "sandpile", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run one experiment (a figure or table of the paper).
+    Run(RunArgs),
+    /// List the experiments and their make targets.
+    List(ListArgs),
+    /// Check an output directory against its manifest(s).
+    Verify(VerifyArgs),
+    /// Rebuild the HTML and Markdown report from existing outputs.
+    Report(ReportArgs),
+}
+
+/// Arguments of `sandpile run`.
+#[derive(Debug, Clone, Args)]
+pub struct RunArgs {
+    /// Experiment name (e.g. fig10_random_feed) or make target (e.g. fig10).
+    pub name: String,
+    /// Profile: ci (seconds), quick (default, <= 30 min on 2 cores), paper (the paper's sizes).
+    #[arg(long, value_enum, default_value_t = Profile::Quick)]
+    pub profile: Profile,
+    /// Output directory. Default: REPORTS_ROOT/PROFILE/NAME/ (REPORTS_ROOT: $SANDPILE_REPORTS_DIR,
+    /// else the crate's reports/).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads. Default: RAYON_NUM_THREADS, else one per core.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Discard cached tasks and recompute everything.
+    #[arg(long)]
+    pub fresh: bool,
+    /// First run dependencies whose outputs are missing, modified or stale.
+    #[arg(long)]
+    pub with_deps: bool,
+    /// Compute only shard I of N of every task list, then stop (resume later without it).
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<Shard>,
+    /// Never show a progress bar.
+    #[arg(long)]
+    pub no_progress: bool,
+}
+
+/// Arguments of `sandpile list`.
+#[derive(Debug, Clone, Args)]
+pub struct ListArgs {
+    /// Profile whose run status to show.
+    #[arg(long, value_enum, default_value_t = Profile::Quick)]
+    pub profile: Profile,
+}
+
+/// Arguments of `sandpile verify`.
+#[derive(Debug, Clone, Args)]
+pub struct VerifyArgs {
+    /// An experiment directory, or a directory whose subdirectories are experiment directories.
+    pub dir: PathBuf,
+}
+
+/// Arguments of `sandpile report`.
+#[derive(Debug, Clone, Args)]
+pub struct ReportArgs {
+    /// Profile to report on.
+    #[arg(long, value_enum, default_value_t = Profile::Quick)]
+    pub profile: Profile,
+}
+
+/// The default output directory of `name` at `profile`: `<reports root>/<profile>/<name>`.
+pub fn default_out_dir(profile: Profile, name: &str) -> PathBuf {
+    experiment_dir(&reports_root(), profile, name)
+}
+
+/// True if `dir` holds a complete, unmodified run of `name` at `profile` with the current
+/// config.
+fn is_up_to_date(dir: &std::path::Path, name: &str, profile: Profile) -> bool {
+    let Ok(m) = Manifest::read(dir) else {
+        return false;
+    };
+    let Ok(cfg) = ExperimentConfig::load(&experiments_dir(), name, profile) else {
+        return false;
+    };
+    m.experiment == name
+        && m.profile == profile
+        && m.config_sha256 == cfg.profile_sha256
+        && verify_dir(dir).map(|r| r.ok).unwrap_or(false)
+}
+
+/// `sandpile run`: runs the experiment (after its stale dependencies with `--with-deps`);
+/// returns the manifests written, the experiment's last.
+pub fn run(args: &RunArgs, registry: &Registry) -> Result<Vec<Manifest>> {
+    let exp = registry.get(&args.name)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| default_out_dir(args.profile, exp.name()));
+    let parent = out
+        .parent()
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("."));
+    let mut manifests = Vec::new();
+    let order = if args.with_deps {
+        registry.dependency_order(exp.name())?
+    } else {
+        vec![exp]
+    };
+    for e in order {
+        let is_target = e.name() == exp.name();
+        let dir = if is_target {
+            out.clone()
+        } else {
+            parent.join(e.name())
+        };
+        if !is_target && is_up_to_date(&dir, e.name(), args.profile) {
+            continue;
+        }
+        let mut opts = RunOptions::new(args.profile, dir);
+        opts.threads = args.threads;
+        opts.fresh = args.fresh && is_target;
+        opts.shard = args.shard;
+        opts.progress = !args.no_progress;
+        opts.deps_dir = Some(parent.clone());
+        eprintln!(
+            "running {} ({}) at profile {} into {}",
+            e.name(),
+            e.target(),
+            args.profile,
+            opts.out_dir.display()
+        );
+        manifests.push(run_experiment_with(e, &opts)?);
+    }
+    Ok(manifests)
+}
+
+/// `sandpile list`: one line per experiment: target, name, status at the profile, title,
+/// dependencies.
+pub fn list(args: &ListArgs, registry: &Registry) -> String {
+    let root = reports_root();
+    let tw = registry
+        .iter()
+        .map(|e| e.target().len())
+        .max()
+        .unwrap_or(6)
+        .max(6);
+    let nw = registry
+        .iter()
+        .map(|e| e.name().len())
+        .max()
+        .unwrap_or(4)
+        .max(4);
+    let mut s = format!(
+        "{:tw$}  {:nw$}  {:10}  title\n",
+        "target",
+        "name",
+        format!("{}", args.profile)
+    );
+    for e in registry.iter() {
+        let dir = experiment_dir(&root, args.profile, e.name());
+        let status = if dir.join(MANIFEST_FILE).is_file() {
+            "done"
+        } else if dir.is_dir() {
+            "incomplete"
+        } else {
+            "not run"
+        };
+        let deps = if e.depends_on().is_empty() {
+            String::new()
+        } else {
+            format!("  (reads {})", e.depends_on().join(", "))
+        };
+        s.push_str(&format!(
+            "{:tw$}  {:nw$}  {:10}  {}{deps}\n",
+            e.target(),
+            e.name(),
+            status,
+            e.title()
+        ));
+    }
+    s
+}
+
+/// `sandpile verify`: verifies `dir` (an experiment directory) or every experiment directory
+/// directly below it. Errors if any file is missing or changed, or if there is no manifest.
+pub fn verify(args: &VerifyArgs) -> Result<Vec<VerifyReport>> {
+    let dir = &args.dir;
+    let reports = if dir.join(MANIFEST_FILE).is_file() {
+        vec![verify_dir(dir)?]
+    } else {
+        let mut subdirs: Vec<PathBuf> = std::fs::read_dir(dir)
+            .map_err(|e| ExperimentError::io(dir, e))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.join(MANIFEST_FILE).is_file())
+            .collect();
+        subdirs.sort();
+        if subdirs.is_empty() {
+            return Err(ExperimentError::Usage(format!(
+                "no {MANIFEST_FILE} in {} or in its subdirectories",
+                dir.display()
+            )));
+        }
+        subdirs
+            .iter()
+            .map(|d| verify_dir(d))
+            .collect::<Result<Vec<_>>>()?
+    };
+    if reports.iter().all(|r| r.ok) {
+        Ok(reports)
+    } else {
+        let bad: Vec<String> = reports
+            .iter()
+            .filter(|r| !r.ok)
+            .map(|r| r.to_string())
+            .collect();
+        Err(ExperimentError::Verify {
+            dir: dir.clone(),
+            summary: format!(
+                "{} of {} experiment directories differ from their manifests\n{}",
+                bad.len(),
+                reports.len(),
+                bad.join("\n")
+            ),
+        })
+    }
+}
+
+/// `sandpile report`: rebuilds the report of the profile under the reports root.
+pub fn report(args: &ReportArgs, registry: &Registry) -> Result<ReportPaths> {
+    build_report(&reports_root(), args.profile, registry)
+}
+
+/// Runs a parsed command; returns what to print on stdout.
+pub fn dispatch(cli: &Cli, registry: &Registry) -> Result<String> {
+    match &cli.command {
+        Command::Run(a) => {
+            let manifests = run(a, registry)?;
+            Ok(manifests
+                .iter()
+                .map(|m| {
+                    format!(
+                        "{}: {} files, {} tasks ({} cached), {:.1} s, fingerprint {}",
+                        m.experiment,
+                        m.files.len(),
+                        m.tasks_total,
+                        m.tasks_cached,
+                        m.wall_time_s,
+                        &m.content_fingerprint()[..16]
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("\n"))
+        }
+        Command::List(a) => Ok(list(a, registry)),
+        Command::Verify(a) => Ok(verify(a)?
+            .iter()
+            .map(|r| r.to_string())
+            .collect::<Vec<_>>()
+            .join("\n")),
+        Command::Report(a) => {
+            let p = report(a, registry)?;
+            Ok(format!(
+                "wrote {} and {}",
+                p.html.display(),
+                p.markdown.display()
+            ))
+        }
+    }
+}
+
+/// A whole `main`: parses the process arguments, dispatches, prints the outcome, and maps errors
+/// to exit codes (see the module documentation).
+pub fn main_with(registry: &Registry) -> ExitCode {
+    let cli = Cli::parse();
+    match dispatch(&cli, registry) {
+        Ok(out) => {
+            if !out.is_empty() {
+                println!("{out}");
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            let code = e.exit_code();
+            if code == 0 {
+                eprintln!("{e}");
+            } else {
+                eprintln!("error: {e}");
+                // Every variant's message already includes its direct source; print the rest.
+                let mut src = std::error::Error::source(&e).and_then(|s| s.source());
+                while let Some(s) = src {
+                    eprintln!("  caused by: {s}");
+                    src = s.source();
+                }
+            }
+            ExitCode::from(code)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn cli_definition_is_valid() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn parses_run_with_options() {
+        let cli = Cli::try_parse_from([
+            "sandpile",
+            "run",
+            "fig10",
+            "--profile",
+            "ci",
+            "--threads",
+            "2",
+            "--shard",
+            "1/4",
+        ])
+        .unwrap();
+        match cli.command {
+            Command::Run(a) => {
+                assert_eq!(a.name, "fig10");
+                assert_eq!(a.profile, Profile::Ci);
+                assert_eq!(a.threads, Some(2));
+                assert_eq!(a.shard, Some(Shard { index: 1, count: 4 }));
+                assert!(a.out.is_none() && !a.fresh);
+            }
+            other => panic!("{other:?}"),
+        }
+        let cli = Cli::try_parse_from(["sandpile", "run", "fig10"]).unwrap();
+        assert!(matches!(
+            cli.command,
+            Command::Run(RunArgs {
+                profile: Profile::Quick,
+                ..
+            })
+        ));
+        assert!(Cli::try_parse_from(["sandpile", "run", "x", "--profile", "huge"]).is_err());
+        assert!(Cli::try_parse_from(["sandpile", "run", "x", "--shard", "4/4"]).is_err());
+        let cli = Cli::try_parse_from(["sandpile", "verify", "reports/quick"]).unwrap();
+        assert!(matches!(cli.command, Command::Verify(_)));
+    }
+}

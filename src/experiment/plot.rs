@@ -1,0 +1,1676 @@
+//! SVG plots: log-log spectra, time series, space-time heat maps, scatter plots with error bars.
+//!
+//! Data in, SVG text out; nothing here knows about experiments. Each function takes a plain
+//! description struct (with a `Default` so callers set only what they need) and returns the SVG
+//! document as a `String`, which `RunContext::write_svg` writes atomically. Drawing uses plotters'
+//! SVG backend with plain `<text>` elements in the generic `sans-serif` family, so no font files
+//! are needed and the text stays selectable.
+//!
+//! Conventions that make the plots read well:
+//! - logarithmic axes are drawn in `log10` space with ticks at whole decades labelled `10⁻³`,
+//!   faint minor grid lines at 2..9 times a decade, and sub-decade ticks when the range is narrow;
+//!   linear axes get 1-2-5 ticks, with `×10ⁿ` labels for large or tiny magnitudes;
+//! - values a log axis cannot show (zero, negative) and non-finite values are skipped, and a
+//!   line is broken where they occur rather than drawn across the gap;
+//! - long series are thinned to a min/max envelope per horizontal pixel (spikes survive), so a
+//!   series of millions of samples gives an SVG of a few hundred kB at most;
+//! - the legend goes into the corner of the plot holding the fewest data points.
+//!
+//! Heat maps draw one rectangle per cell: keep `nx * ny` below about 50 000 (bin coarser in time
+//! for long runs).
+
+use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::error::{ExperimentError, Result};
+use super::result::format_number;
+
+/// The series colours, in order (colour-blind-friendly Tableau-like palette).
+pub const PALETTE: [(u8, u8, u8); 8] = [
+    (0x1f, 0x77, 0xb4),
+    (0xd6, 0x27, 0x28),
+    (0x2c, 0xa0, 0x2c),
+    (0xff, 0x7f, 0x0e),
+    (0x94, 0x67, 0xbd),
+    (0x8c, 0x56, 0x4b),
+    (0xe3, 0x77, 0xc2),
+    (0x17, 0xbe, 0xcf),
+];
+
+/// The default size of a plot in SVG pixels.
+pub const DEFAULT_SIZE: (u32, u32) = (820, 540);
+
+const FONT: &str = "sans-serif";
+
+fn colour(i: usize) -> RGBColor {
+    let (r, g, b) = PALETTE[i % PALETTE.len()];
+    RGBColor(r, g, b)
+}
+
+/// Linear or base-10 logarithmic axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Scale {
+    /// Linear.
+    #[default]
+    Linear,
+    /// Base-10 logarithmic; non-positive values are not drawn.
+    Log,
+}
+
+/// One axis: its label (with unit), scale and optional fixed range.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Axis {
+    /// The label including the unit, e.g. `f [1/sqrt(d/g)]`.
+    pub label: String,
+    /// Linear or log.
+    pub scale: Scale,
+    /// A fixed range in data units; `None` fits the data (with a small margin).
+    pub range: Option<(f64, f64)>,
+}
+
+impl Axis {
+    /// A linear axis with automatic range.
+    pub fn linear(label: impl Into<String>) -> Self {
+        Axis {
+            label: label.into(),
+            scale: Scale::Linear,
+            range: None,
+        }
+    }
+
+    /// A log axis with automatic range.
+    pub fn log(label: impl Into<String>) -> Self {
+        Axis {
+            label: label.into(),
+            scale: Scale::Log,
+            range: None,
+        }
+    }
+
+    /// Fixes the range (builder).
+    pub fn with_range(mut self, lo: f64, hi: f64) -> Self {
+        self.range = Some((lo, hi));
+        self
+    }
+}
+
+/// A horizontal reference line (e.g. `alpha = -1`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HLine {
+    /// Its height in data units.
+    pub y: f64,
+    /// Its legend entry, if any.
+    pub label: Option<String>,
+}
+
+// ---------------------------------------------------------------------------------------------
+// Spectrum plot
+// ---------------------------------------------------------------------------------------------
+
+/// A fitted power law `S = 10^intercept * f^alpha`, drawn over `[f_lo, f_hi]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PowerLawFit {
+    /// The exponent.
+    pub alpha: f64,
+    /// Its uncertainty, shown in the legend if given.
+    pub alpha_err: Option<f64>,
+    /// `log10 S` at `f = 1` (the fit's intercept in log10 space), before any shift.
+    pub intercept: f64,
+    /// Lower end of the fit range.
+    pub f_lo: f64,
+    /// Upper end of the fit range.
+    pub f_hi: f64,
+}
+
+/// One spectrum.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SpectrumCurve {
+    /// Legend label, e.g. `x_top`.
+    pub label: String,
+    /// Frequencies.
+    pub f: Vec<f64>,
+    /// Power at each frequency.
+    pub s: Vec<f64>,
+    /// The fitted power law, drawn as a thicker line of the same colour.
+    pub fit: Option<PowerLawFit>,
+    /// Multiply `s` (and the fit) by this for display, e.g. `0.01` to shift a curve down two
+    /// decades as the paper does; `None` or `1.0` for no shift. Shown in the legend.
+    pub shift: Option<f64>,
+}
+
+/// A dashed reference power law `S = s_anchor (f / f_anchor)^slope` over `[f_lo, f_hi]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferenceSlope {
+    /// Legend label, e.g. `f^-0.96 (paper)`.
+    pub label: String,
+    /// The exponent.
+    pub slope: f64,
+    /// A frequency the line passes through.
+    pub f_anchor: f64,
+    /// The power there.
+    pub s_anchor: f64,
+    /// Lower end.
+    pub f_lo: f64,
+    /// Upper end.
+    pub f_hi: f64,
+}
+
+/// A log-log plot of spectra.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpectrumPlot {
+    /// Title.
+    pub title: String,
+    /// x axis; default label `f [1/sqrt(d/g)]`, log scale.
+    pub x: Axis,
+    /// y axis; default label `S(f)`, log scale.
+    pub y: Axis,
+    /// The spectra.
+    pub curves: Vec<SpectrumCurve>,
+    /// Dashed reference slopes.
+    pub references: Vec<ReferenceSlope>,
+    /// Size in pixels; default [`DEFAULT_SIZE`].
+    pub size: (u32, u32),
+}
+
+impl Default for SpectrumPlot {
+    fn default() -> Self {
+        SpectrumPlot {
+            title: String::new(),
+            x: Axis::log("f [1/sqrt(d/g)]"),
+            y: Axis::log("S(f)"),
+            curves: Vec::new(),
+            references: Vec::new(),
+            size: DEFAULT_SIZE,
+        }
+    }
+}
+
+/// Draws a [`SpectrumPlot`] (both axes are drawn logarithmic whatever their `scale`).
+pub fn spectrum_svg(plot: &SpectrumPlot) -> Result<String> {
+    let xs = Scale::Log;
+    let ys = Scale::Log;
+    let mut curves_disp = Vec::new();
+    let mut all = Vec::new();
+    for c in &plot.curves {
+        let shift = c.shift.filter(|s| s.is_finite() && *s > 0.0).unwrap_or(1.0);
+        let pts: Vec<(f64, f64)> =
+            c.f.iter()
+                .zip(&c.s)
+                .map(|(&f, &s)| (f, s * shift))
+                .collect();
+        all.extend(pts.iter().copied());
+        curves_disp.push((pts, shift));
+    }
+    let xr = axis_range(xs, all.iter().map(|p| p.0), plot.x.range);
+    let yr = axis_range(ys, all.iter().map(|p| p.1), plot.y.range);
+    let frame = Frame::new(xs, xr, ys, yr);
+    let title = plot.title.clone();
+    let perr = |e: String| ExperimentError::Plot {
+        plot: title.clone(),
+        message: e,
+    };
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, plot.size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| perr(e.to_string()))?;
+        let mut chart = build_chart(&root, &plot.title, &frame).map_err(&perr)?;
+        draw_mesh(&mut chart, &frame, &plot.x.label, &plot.y.label).map_err(&perr)?;
+        let width = plot_width(plot.size);
+        let mut legend_pts = Vec::new();
+        let mut legend_entries = Vec::new();
+        for (i, (c, (pts, shift))) in plot.curves.iter().zip(&curves_disp).enumerate() {
+            let col = colour(i);
+            let runs = display_runs(&frame, pts, width);
+            legend_pts.extend(runs.iter().flatten().copied());
+            let mut label = c.label.clone();
+            if (*shift - 1.0).abs() > 1e-12 {
+                label.push_str(&format!(" ×{}", format_factor(*shift)));
+            }
+            if let Some(fit) = &c.fit {
+                label.push_str(&format!(" (α = {}", format_number(fit.alpha)));
+                if let Some(e) = fit.alpha_err {
+                    label.push_str(&format!(" ± {}", format_number(e)));
+                }
+                label.push(')');
+            }
+            legend_entries.push(label.clone());
+            draw_runs(&mut chart, runs, col.stroke_width(1), Some(label)).map_err(&perr)?;
+            if let Some(fit) = &c.fit {
+                let ls = shift.log10();
+                let seg = line_in_frame(&frame, fit.f_lo, fit.f_hi, |lf| {
+                    fit.intercept + fit.alpha * lf + ls
+                });
+                if let Some((a, b)) = seg {
+                    let dark = darken(col);
+                    chart
+                        .draw_series(LineSeries::new(vec![a, b], dark.stroke_width(3)))
+                        .map_err(|e| perr(e.to_string()))?;
+                }
+            }
+        }
+        for r in &plot.references {
+            if !(r.f_anchor > 0.0 && r.s_anchor > 0.0) {
+                continue;
+            }
+            let (la, ls) = (r.f_anchor.log10(), r.s_anchor.log10());
+            if let Some((a, b)) =
+                line_in_frame(&frame, r.f_lo, r.f_hi, |lf| ls + r.slope * (lf - la))
+            {
+                let style = RGBColor(60, 60, 60).stroke_width(2);
+                chart
+                    .draw_series(DashedLineSeries::new(vec![a, b], 8, 5, style))
+                    .map_err(|e| perr(e.to_string()))?
+                    .label(r.label.clone())
+                    .legend(move |(x, y)| {
+                        EmptyElement::at((x, y))
+                            + PathElement::new(vec![(0, 0), (7, 0)], style)
+                            + PathElement::new(vec![(11, 0), (18, 0)], style)
+                    });
+                legend_entries.push(r.label.clone());
+                legend_pts.push(a);
+                legend_pts.push(b);
+            }
+        }
+        draw_legend(&mut chart, &frame, &legend_pts, &legend_entries, plot.size).map_err(&perr)?;
+        root.present().map_err(|e| perr(e.to_string()))?;
+    }
+    Ok(buf)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Time series
+// ---------------------------------------------------------------------------------------------
+
+/// One line of a time-series plot.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Times (or any horizontal coordinate).
+    pub x: Vec<f64>,
+    /// Values.
+    pub y: Vec<f64>,
+}
+
+/// A shaded span of the horizontal axis, e.g. a left-mode phase. Spans with the same label share
+/// a colour and one legend entry.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Interval {
+    /// Start.
+    pub start: f64,
+    /// End.
+    pub end: f64,
+    /// Label, e.g. `left mode`, `competitive`.
+    pub label: String,
+}
+
+/// A time-series line plot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimeSeriesPlot {
+    /// Title.
+    pub title: String,
+    /// Horizontal axis; default label `t [sqrt(d/g)]`.
+    pub x: Axis,
+    /// Vertical axis (set `scale: Scale::Log` for a log y axis).
+    pub y: Axis,
+    /// The lines.
+    pub series: Vec<Series>,
+    /// Shaded spans drawn under the lines.
+    pub intervals: Vec<Interval>,
+    /// Horizontal reference lines (e.g. `y = 0`).
+    pub h_lines: Vec<HLine>,
+    /// Size in pixels; default [`DEFAULT_SIZE`].
+    pub size: (u32, u32),
+}
+
+impl Default for TimeSeriesPlot {
+    fn default() -> Self {
+        TimeSeriesPlot {
+            title: String::new(),
+            x: Axis::linear("t [sqrt(d/g)]"),
+            y: Axis::linear(""),
+            series: Vec::new(),
+            intervals: Vec::new(),
+            h_lines: Vec::new(),
+            size: DEFAULT_SIZE,
+        }
+    }
+}
+
+/// Shading colours for intervals (light, distinct from the line palette).
+const SHADES: [(u8, u8, u8); 5] = [
+    (0x4c, 0x9b, 0xe8),
+    (0xe8, 0x6a, 0x4c),
+    (0x9a, 0x9a, 0x9a),
+    (0x7c, 0xc8, 0x6b),
+    (0xc8, 0x9b, 0xe0),
+];
+
+/// Draws a [`TimeSeriesPlot`].
+pub fn time_series_svg(plot: &TimeSeriesPlot) -> Result<String> {
+    let xs = plot.x.scale;
+    let ys = plot.y.scale;
+    let xr = axis_range(
+        xs,
+        plot.series
+            .iter()
+            .flat_map(|s| s.x.iter().copied())
+            .chain(plot.intervals.iter().flat_map(|i| [i.start, i.end])),
+        plot.x.range,
+    );
+    let yr = axis_range(
+        ys,
+        plot.series
+            .iter()
+            .flat_map(|s| s.y.iter().copied())
+            .chain(plot.h_lines.iter().map(|h| h.y)),
+        plot.y.range,
+    );
+    let frame = Frame::new(xs, xr, ys, yr);
+    let title = plot.title.clone();
+    let perr = |e: String| ExperimentError::Plot {
+        plot: title.clone(),
+        message: e,
+    };
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, plot.size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| perr(e.to_string()))?;
+        let mut chart = build_chart(&root, &plot.title, &frame).map_err(&perr)?;
+        draw_mesh(&mut chart, &frame, &plot.x.label, &plot.y.label).map_err(&perr)?;
+        let mut legend_entries = Vec::new();
+        let mut legend_pts = Vec::new();
+
+        // Shaded intervals, one colour per distinct label.
+        let mut labels: Vec<&str> = Vec::new();
+        for iv in &plot.intervals {
+            if !labels.contains(&iv.label.as_str()) {
+                labels.push(&iv.label);
+            }
+        }
+        for (li, label) in labels.iter().enumerate() {
+            let (r, g, b) = SHADES[li % SHADES.len()];
+            let fill = RGBColor(r, g, b).mix(0.2).filled();
+            let rects: Vec<Rectangle<(f64, f64)>> = plot
+                .intervals
+                .iter()
+                .filter(|iv| iv.label == *label)
+                .filter_map(|iv| {
+                    let a = frame.x.fwd(iv.start.min(iv.end))?.max(frame.x.lo);
+                    let b = frame.x.fwd(iv.start.max(iv.end))?.min(frame.x.hi);
+                    (b > a).then(|| Rectangle::new([(a, frame.y.lo), (b, frame.y.hi)], fill))
+                })
+                .collect();
+            let legend_fill = RGBColor(r, g, b).mix(0.35).filled();
+            chart
+                .draw_series(rects)
+                .map_err(|e| perr(e.to_string()))?
+                .label(label.to_string())
+                .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], legend_fill));
+            legend_entries.push(label.to_string());
+        }
+
+        for h in &plot.h_lines {
+            if let Some(y) = frame.y.fwd(h.y) {
+                let style = RGBColor(90, 90, 90).stroke_width(1);
+                let s = chart
+                    .draw_series(DashedLineSeries::new(
+                        vec![(frame.x.lo, y), (frame.x.hi, y)],
+                        6,
+                        4,
+                        style,
+                    ))
+                    .map_err(|e| perr(e.to_string()))?;
+                if let Some(l) = &h.label {
+                    s.label(l.clone()).legend(move |(x, y)| {
+                        EmptyElement::at((x, y))
+                            + PathElement::new(vec![(0, 0), (7, 0)], style)
+                            + PathElement::new(vec![(11, 0), (18, 0)], style)
+                    });
+                    legend_entries.push(l.clone());
+                }
+            }
+        }
+
+        let width = plot_width(plot.size);
+        for (i, s) in plot.series.iter().enumerate() {
+            let pts: Vec<(f64, f64)> = s.x.iter().copied().zip(s.y.iter().copied()).collect();
+            let runs = display_runs(&frame, &pts, width);
+            legend_pts.extend(runs.iter().flatten().copied());
+            draw_runs(
+                &mut chart,
+                runs,
+                colour(i).stroke_width(1),
+                Some(s.label.clone()),
+            )
+            .map_err(&perr)?;
+            legend_entries.push(s.label.clone());
+        }
+        draw_legend(&mut chart, &frame, &legend_pts, &legend_entries, plot.size).map_err(&perr)?;
+        root.present().map_err(|e| perr(e.to_string()))?;
+    }
+    Ok(buf)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Heat map
+// ---------------------------------------------------------------------------------------------
+
+/// A space-time map: cells of `values[iy * nx + ix]` over x bins (horizontal) and y bins
+/// (vertical, usually time), with a colour bar.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeatMap {
+    /// Title.
+    pub title: String,
+    /// Horizontal axis label (its scale and range are ignored: the edges define them).
+    pub x: Axis,
+    /// Vertical axis label (likewise).
+    pub y: Axis,
+    /// The colour bar's label, e.g. `kinetic energy [m g d]`.
+    pub colour_label: String,
+    /// `nx + 1` increasing bin edges in x.
+    pub x_edges: Vec<f64>,
+    /// `ny + 1` increasing bin edges in y.
+    pub y_edges: Vec<f64>,
+    /// `nx * ny` values, row-major with x fastest.
+    pub values: Vec<f64>,
+    /// Logarithmic colour scale (default `true`); cells `<= 0` get the lowest colour.
+    pub log_colour: bool,
+    /// Colour range in data units; `None`: from the smallest positive (log) or smallest
+    /// (linear) value to the largest.
+    pub colour_range: Option<(f64, f64)>,
+    /// Size in pixels; default [`DEFAULT_SIZE`].
+    pub size: (u32, u32),
+}
+
+impl Default for HeatMap {
+    fn default() -> Self {
+        HeatMap {
+            title: String::new(),
+            x: Axis::linear("x [d]"),
+            y: Axis::linear("t [sqrt(d/g)]"),
+            colour_label: String::new(),
+            x_edges: Vec::new(),
+            y_edges: Vec::new(),
+            values: Vec::new(),
+            log_colour: true,
+            colour_range: None,
+            size: DEFAULT_SIZE,
+        }
+    }
+}
+
+const VIRIDIS: [(f64, (u8, u8, u8)); 9] = [
+    (0.0, (0x44, 0x01, 0x54)),
+    (0.125, (0x47, 0x2d, 0x7b)),
+    (0.25, (0x3b, 0x52, 0x8b)),
+    (0.375, (0x2c, 0x72, 0x8e)),
+    (0.5, (0x21, 0x91, 0x8c)),
+    (0.625, (0x28, 0xae, 0x80)),
+    (0.75, (0x5e, 0xc9, 0x62)),
+    (0.875, (0xad, 0xdc, 0x30)),
+    (1.0, (0xfd, 0xe7, 0x25)),
+];
+
+/// The viridis colour at `t` in [0, 1] (clamped; NaN gives the lowest colour).
+pub fn viridis(t: f64) -> (u8, u8, u8) {
+    let t = if t.is_nan() { 0.0 } else { t.clamp(0.0, 1.0) };
+    for w in VIRIDIS.windows(2) {
+        let (t0, c0) = w[0];
+        let (t1, c1) = w[1];
+        if t <= t1 {
+            let u = (t - t0) / (t1 - t0);
+            let mix = |a: u8, b: u8| (a as f64 + (b as f64 - a as f64) * u).round() as u8;
+            return (mix(c0.0, c1.0), mix(c0.1, c1.1), mix(c0.2, c1.2));
+        }
+    }
+    VIRIDIS[8].1
+}
+
+/// Draws a [`HeatMap`].
+pub fn heat_map_svg(map: &HeatMap) -> Result<String> {
+    let title = map.title.clone();
+    let perr = |e: String| ExperimentError::Plot {
+        plot: title.clone(),
+        message: e,
+    };
+    let nx = map.x_edges.len().saturating_sub(1);
+    let ny = map.y_edges.len().saturating_sub(1);
+    if nx == 0 || ny == 0 || map.values.len() != nx * ny {
+        return Err(perr(format!(
+            "need nx + 1 x edges, ny + 1 y edges and nx * ny values; got {} x edges, {} y edges, \
+             {} values",
+            map.x_edges.len(),
+            map.y_edges.len(),
+            map.values.len()
+        )));
+    }
+    let increasing =
+        |e: &[f64]| e.windows(2).all(|w| w[1] > w[0]) && e.iter().all(|v| v.is_finite());
+    if !increasing(&map.x_edges) || !increasing(&map.y_edges) {
+        return Err(perr(
+            "bin edges must be finite and strictly increasing".into(),
+        ));
+    }
+    // Colour scale in "colour space" (log10 or linear).
+    let cs = if map.log_colour {
+        Scale::Log
+    } else {
+        Scale::Linear
+    };
+    let (c_lo, c_hi) = match map
+        .colour_range
+        .and_then(|(a, b)| Some((fwd(cs, a.min(b))?, fwd(cs, a.max(b))?)))
+    {
+        Some(r) => r,
+        None => {
+            let vals: Vec<f64> = map.values.iter().filter_map(|&v| fwd(cs, v)).collect();
+            let lo = vals.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            if lo.is_finite() {
+                (lo, hi)
+            } else {
+                (0.0, 1.0)
+            }
+        }
+    };
+    let c_hi = if c_hi > c_lo { c_hi } else { c_lo + 1.0 };
+    let cell_colour = |v: f64| -> RGBColor {
+        let t = fwd(cs, v).map_or(0.0, |c| (c - c_lo) / (c_hi - c_lo));
+        let (r, g, b) = viridis(t);
+        RGBColor(r, g, b)
+    };
+
+    let frame = Frame::new(
+        Scale::Linear,
+        (map.x_edges[0], map.x_edges[nx]),
+        Scale::Linear,
+        (map.y_edges[0], map.y_edges[ny]),
+    );
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, map.size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| perr(e.to_string()))?;
+        let bar_w = 130u32.min(map.size.0 / 3);
+        let (left, right) = root.split_horizontally(map.size.0 - bar_w);
+        let mut chart = build_chart(&left, &map.title, &frame).map_err(&perr)?;
+        let mut cells = Vec::with_capacity(nx * ny);
+        for iy in 0..ny {
+            for ix in 0..nx {
+                let v = map.values[iy * nx + ix];
+                cells.push(Rectangle::new(
+                    [
+                        (map.x_edges[ix], map.y_edges[iy]),
+                        (map.x_edges[ix + 1], map.y_edges[iy + 1]),
+                    ],
+                    cell_colour(v).filled(),
+                ));
+            }
+        }
+        chart.draw_series(cells).map_err(|e| perr(e.to_string()))?;
+        // Mesh on top of the cells, without grid lines (they would hide the data).
+        let fx = |v: &f64| frame.x.label(*v);
+        let fy = |v: &f64| frame.y.label(*v);
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(map.x.label.as_str())
+            .y_desc(map.y.label.as_str())
+            .x_label_formatter(&fx)
+            .y_label_formatter(&fy)
+            .label_style((FONT, 15))
+            .axis_desc_style((FONT, 17))
+            .draw()
+            .map_err(|e| perr(e.to_string()))?;
+
+        // Colour bar.
+        let bar_y = Mapped {
+            scale: cs,
+            lo: c_lo,
+            hi: c_hi,
+        };
+        let mut bar = ChartBuilder::on(&right)
+            .caption(" ", (FONT, 24))
+            .margin_top(12)
+            .margin_bottom(12)
+            .margin_left(8)
+            .margin_right(8)
+            .x_label_area_size(48)
+            .right_y_label_area_size(62)
+            .build_cartesian_2d(
+                Ticked {
+                    lo: 0.0,
+                    hi: 1.0,
+                    bold: vec![],
+                    light: vec![],
+                },
+                bar_y.coord(),
+            )
+            .map_err(|e| perr(e.to_string()))?;
+        let steps = 120;
+        let strips: Vec<Rectangle<(f64, f64)>> = (0..steps)
+            .map(|k| {
+                let a = c_lo + (c_hi - c_lo) * k as f64 / steps as f64;
+                let b = c_lo + (c_hi - c_lo) * (k + 1) as f64 / steps as f64;
+                let (r, g, bl) = viridis((k as f64 + 0.5) / steps as f64);
+                Rectangle::new([(0.0, a), (1.0, b)], RGBColor(r, g, bl).filled())
+            })
+            .collect();
+        bar.draw_series(strips).map_err(|e| perr(e.to_string()))?;
+        let fb = |v: &f64| bar_y.label(*v);
+        bar.configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_desc(map.colour_label.as_str())
+            .y_label_formatter(&fb)
+            .label_style((FONT, 12))
+            .axis_desc_style((FONT, 14))
+            .draw()
+            .map_err(|e| perr(e.to_string()))?;
+        root.present().map_err(|e| perr(e.to_string()))?;
+    }
+    Ok(buf)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Scatter with error bars
+// ---------------------------------------------------------------------------------------------
+
+/// One group of points, e.g. one table width `w`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Group {
+    /// Legend label, e.g. `w = 80`.
+    pub label: String,
+    /// Horizontal positions.
+    pub x: Vec<f64>,
+    /// Values.
+    pub y: Vec<f64>,
+    /// One-sigma errors of `y` (same length), drawn as vertical bars.
+    pub y_err: Option<Vec<f64>>,
+}
+
+/// A scatter plot with error bars, one marker shape and colour per group.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScatterPlot {
+    /// Title.
+    pub title: String,
+    /// Horizontal axis (set `scale: Scale::Log` for a log x axis).
+    pub x: Axis,
+    /// Vertical axis.
+    pub y: Axis,
+    /// The groups.
+    pub groups: Vec<Group>,
+    /// Join each group's points (sorted by x) with a line. Default `true`.
+    pub connect: bool,
+    /// Horizontal reference lines, e.g. `alpha = -1` and `-2`.
+    pub h_lines: Vec<HLine>,
+    /// Size in pixels; default [`DEFAULT_SIZE`].
+    pub size: (u32, u32),
+}
+
+impl Default for ScatterPlot {
+    fn default() -> Self {
+        ScatterPlot {
+            title: String::new(),
+            x: Axis::linear(""),
+            y: Axis::linear(""),
+            groups: Vec::new(),
+            connect: true,
+            h_lines: Vec::new(),
+            size: DEFAULT_SIZE,
+        }
+    }
+}
+
+/// Draws a [`ScatterPlot`].
+pub fn scatter_svg(plot: &ScatterPlot) -> Result<String> {
+    let title = plot.title.clone();
+    let perr = |e: String| ExperimentError::Plot {
+        plot: title.clone(),
+        message: e,
+    };
+    for g in &plot.groups {
+        let n_err = g.y_err.as_ref().map_or(g.y.len(), Vec::len);
+        if g.x.len() != g.y.len() || n_err != g.y.len() {
+            return Err(perr(format!(
+                "group `{}` has {} x, {} y and {} error values",
+                g.label,
+                g.x.len(),
+                g.y.len(),
+                n_err
+            )));
+        }
+    }
+    let xs = plot.x.scale;
+    let ys = plot.y.scale;
+    let xr = axis_range(
+        xs,
+        plot.groups.iter().flat_map(|g| g.x.iter().copied()),
+        plot.x.range,
+    );
+    let y_vals = plot.groups.iter().flat_map(|g| {
+        g.y.iter().enumerate().flat_map(move |(i, &y)| {
+            let e = g.y_err.as_ref().map_or(0.0, |e| e[i].abs());
+            let e = if e.is_finite() { e } else { 0.0 };
+            [y - e, y, y + e]
+        })
+    });
+    let yr = axis_range(
+        ys,
+        y_vals.chain(plot.h_lines.iter().map(|h| h.y)),
+        plot.y.range,
+    );
+    let frame = Frame::new(xs, xr, ys, yr);
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, plot.size).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| perr(e.to_string()))?;
+        let mut chart = build_chart(&root, &plot.title, &frame).map_err(&perr)?;
+        draw_mesh(&mut chart, &frame, &plot.x.label, &plot.y.label).map_err(&perr)?;
+        let mut legend_entries = Vec::new();
+        let mut legend_pts = Vec::new();
+        for (gi, g) in plot.groups.iter().enumerate() {
+            let col = colour(gi);
+            let mut pts: Vec<Marker> = Vec::new();
+            for i in 0..g.x.len() {
+                let (Some(x), Some(y)) = (frame.x.fwd(g.x[i]), frame.y.fwd(g.y[i])) else {
+                    continue;
+                };
+                let bar = g.y_err.as_ref().and_then(|e| {
+                    let e = e[i].abs();
+                    if !e.is_finite() || e == 0.0 {
+                        return None;
+                    }
+                    let lo = frame.y.fwd(g.y[i] - e).unwrap_or(frame.y.lo);
+                    let hi = frame.y.fwd(g.y[i] + e).unwrap_or(frame.y.hi);
+                    Some((lo, hi))
+                });
+                pts.push((x, y, bar));
+            }
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            legend_pts.extend(pts.iter().map(|p| (p.0, p.1)));
+            let bars: Vec<_> = pts
+                .iter()
+                .filter_map(|&(x, y, bar)| {
+                    bar.map(|(lo, hi)| ErrorBar::new_vertical(x, lo, y, hi, col.stroke_width(1), 8))
+                })
+                .collect();
+            chart.draw_series(bars).map_err(|e| perr(e.to_string()))?;
+            if plot.connect && pts.len() > 1 {
+                chart
+                    .draw_series(LineSeries::new(
+                        pts.iter().map(|p| (p.0, p.1)),
+                        col.mix(0.8).stroke_width(1),
+                    ))
+                    .map_err(|e| perr(e.to_string()))?;
+            }
+            draw_markers(&mut chart, gi, col, &pts, &g.label).map_err(&perr)?;
+            legend_entries.push(g.label.clone());
+        }
+        for h in &plot.h_lines {
+            if let Some(y) = frame.y.fwd(h.y) {
+                let style = RGBColor(110, 110, 110).stroke_width(1);
+                let s = chart
+                    .draw_series(DashedLineSeries::new(
+                        vec![(frame.x.lo, y), (frame.x.hi, y)],
+                        6,
+                        4,
+                        style,
+                    ))
+                    .map_err(|e| perr(e.to_string()))?;
+                if let Some(l) = &h.label {
+                    s.label(l.clone()).legend(move |(x, y)| {
+                        EmptyElement::at((x, y))
+                            + PathElement::new(vec![(0, 0), (7, 0)], style)
+                            + PathElement::new(vec![(11, 0), (18, 0)], style)
+                    });
+                    legend_entries.push(l.clone());
+                }
+            }
+        }
+        draw_legend(&mut chart, &frame, &legend_pts, &legend_entries, plot.size).map_err(&perr)?;
+        root.present().map_err(|e| perr(e.to_string()))?;
+    }
+    Ok(buf)
+}
+
+/// A scatter point in display space with its error bar's ends.
+type Marker = (f64, f64, Option<(f64, f64)>);
+
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<Ticked, Ticked>>;
+
+/// A display-space axis with our own tick positions (plotters' `WithKeyPoints` over `f64`
+/// cannot be given a label formatter).
+#[derive(Debug, Clone)]
+struct Ticked {
+    lo: f64,
+    hi: f64,
+    bold: Vec<f64>,
+    light: Vec<f64>,
+}
+
+impl Ranged for Ticked {
+    type FormatOption = DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        let logic = (*value - self.lo) / (self.hi - self.lo);
+        let actual = limit.1 - limit.0;
+        if actual == 0 || !logic.is_finite() {
+            return limit.1;
+        }
+        limit.0 + (actual as f64 * logic + 1e-3).floor() as i32
+    }
+
+    fn key_points<Hint: KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            self.light.clone()
+        } else {
+            self.bold.clone()
+        }
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.lo..self.hi
+    }
+}
+
+fn draw_markers<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    group: usize,
+    col: RGBColor,
+    pts: &[Marker],
+    label: &str,
+) -> std::result::Result<(), String> {
+    let fill = col.filled();
+    let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+    let xy = pts.iter().map(|p| (p.0, p.1));
+    match group % 4 {
+        0 => {
+            chart
+                .draw_series(xy.map(|c| Circle::new(c, 5, fill)))
+                .map_err(e)?
+                .label(label)
+                .legend(move |(x, y)| Circle::new((x + 10, y), 5, fill));
+        }
+        1 => {
+            chart
+                .draw_series(xy.map(|c| TriangleMarker::new(c, 6, fill)))
+                .map_err(e)?
+                .label(label)
+                .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 6, fill));
+        }
+        2 => {
+            chart
+                .draw_series(
+                    xy.map(|c| EmptyElement::at(c) + Rectangle::new([(-4, -4), (4, 4)], fill)),
+                )
+                .map_err(e)?
+                .label(label)
+                .legend(move |(x, y)| Rectangle::new([(x + 6, y - 4), (x + 14, y + 4)], fill));
+        }
+        _ => {
+            let diamond =
+                |fill: ShapeStyle| Polygon::new(vec![(0, -6), (6, 0), (0, 6), (-6, 0)], fill);
+            chart
+                .draw_series(xy.map(|c| EmptyElement::at(c) + diamond(fill)))
+                .map_err(e)?
+                .label(label)
+                .legend(move |(x, y)| EmptyElement::at((x + 10, y)) + diamond(fill));
+        }
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// Shared machinery
+// ---------------------------------------------------------------------------------------------
+
+fn fwd(scale: Scale, v: f64) -> Option<f64> {
+    if !v.is_finite() {
+        return None;
+    }
+    match scale {
+        Scale::Linear => Some(v),
+        Scale::Log => (v > 0.0).then(|| v.log10()),
+    }
+}
+
+/// One axis in display space (log10 for log axes).
+#[derive(Debug, Clone, Copy)]
+struct Mapped {
+    scale: Scale,
+    lo: f64,
+    hi: f64,
+}
+
+impl Mapped {
+    fn fwd(&self, v: f64) -> Option<f64> {
+        fwd(self.scale, v)
+    }
+
+    fn ticks(&self) -> (Vec<f64>, Vec<f64>, f64) {
+        ticks(self.scale, self.lo, self.hi)
+    }
+
+    fn label(&self, v: f64) -> String {
+        let (_, _, step) = self.ticks();
+        tick_label(self.scale, v, step, self.lo.abs().max(self.hi.abs()))
+    }
+
+    fn coord(&self) -> Ticked {
+        let (bold, light, _) = self.ticks();
+        Ticked {
+            lo: self.lo,
+            hi: self.hi,
+            bold,
+            light,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Frame {
+    x: Mapped,
+    y: Mapped,
+}
+
+impl Frame {
+    fn new(xs: Scale, xr: (f64, f64), ys: Scale, yr: (f64, f64)) -> Self {
+        Frame {
+            x: Mapped {
+                scale: xs,
+                lo: xr.0,
+                hi: xr.1,
+            },
+            y: Mapped {
+                scale: ys,
+                lo: yr.0,
+                hi: yr.1,
+            },
+        }
+    }
+
+    fn contains(&self, p: (f64, f64)) -> bool {
+        p.0 >= self.x.lo && p.0 <= self.x.hi && p.1 >= self.y.lo && p.1 <= self.y.hi
+    }
+}
+
+/// The display-space range of an axis: the fixed range if valid, else the data's with a margin.
+fn axis_range(
+    scale: Scale,
+    values: impl Iterator<Item = f64>,
+    fixed: Option<(f64, f64)>,
+) -> (f64, f64) {
+    if let Some((a, b)) = fixed {
+        if let (Some(a), Some(b)) = (fwd(scale, a), fwd(scale, b)) {
+            if b > a {
+                return (a, b);
+            }
+        }
+    }
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter_map(|v| fwd(scale, v)) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if hi - lo <= f64::EPSILON * lo.abs().max(1.0) * 8.0 {
+        let pad = match scale {
+            Scale::Log => 0.5,
+            Scale::Linear => (lo.abs() * 0.1).max(0.5),
+        };
+        return (lo - pad, hi + pad);
+    }
+    let pad = (hi - lo) * 0.04;
+    (lo - pad, hi + pad)
+}
+
+/// Bold ticks, light (minor) ticks and the bold step, all in display space.
+fn ticks(scale: Scale, lo: f64, hi: f64) -> (Vec<f64>, Vec<f64>, f64) {
+    match scale {
+        Scale::Linear => {
+            let step = nice_step((hi - lo) / 6.0);
+            let mut bold = Vec::new();
+            let mut k = (lo / step).ceil();
+            while k * step <= hi + step * 1e-9 {
+                let v = k * step;
+                bold.push(if v.abs() < step * 1e-9 { 0.0 } else { v });
+                k += 1.0;
+            }
+            (bold, Vec::new(), step)
+        }
+        Scale::Log => {
+            let span = hi - lo;
+            if span > 2.5 {
+                let first = lo.ceil() as i64;
+                let last = hi.floor() as i64;
+                let n = (last - first + 1).max(1);
+                let stride = ((n + 7) / 8).max(1);
+                let bold: Vec<f64> = (first..=last)
+                    .filter(|k| (k - first) % stride == 0)
+                    .map(|k| k as f64)
+                    .collect();
+                let mut light = Vec::new();
+                if span <= 7.0 {
+                    for k in (lo.floor() as i64)..=(hi.floor() as i64) {
+                        for m in 2..=9 {
+                            let v = k as f64 + (m as f64).log10();
+                            if v > lo && v < hi {
+                                light.push(v);
+                            }
+                        }
+                    }
+                }
+                (bold, light, stride as f64)
+            } else if span >= 0.7 {
+                // A few decades: 1-2-5 ticks, labelled as plain numbers.
+                let mut bold = Vec::new();
+                let mut light = Vec::new();
+                for k in (lo.floor() as i64)..=(hi.floor() as i64) {
+                    for m in 1..=9 {
+                        let v = k as f64 + (m as f64).log10();
+                        if v >= lo && v <= hi {
+                            if m == 1 || m == 2 || m == 5 {
+                                bold.push(v);
+                            } else {
+                                light.push(v);
+                            }
+                        }
+                    }
+                }
+                (bold, light, 0.0)
+            } else {
+                // Less than a decade: linear ticks in data space, placed in log space.
+                let (a, b) = (10f64.powf(lo), 10f64.powf(hi));
+                let step = nice_step((b - a) / 5.0);
+                let mut bold = Vec::new();
+                let mut k = (a / step).ceil();
+                while k * step <= b {
+                    if k * step > 0.0 {
+                        bold.push((k * step).log10());
+                    }
+                    k += 1.0;
+                }
+                (bold, Vec::new(), 0.0)
+            }
+        }
+    }
+}
+
+fn nice_step(raw: f64) -> f64 {
+    if !(raw.is_finite() && raw > 0.0) {
+        return 1.0;
+    }
+    let mag = 10f64.powf(raw.log10().floor());
+    let norm = raw / mag;
+    let m = if norm < 1.5 {
+        1.0
+    } else if norm < 3.0 {
+        2.0
+    } else if norm < 7.0 {
+        5.0
+    } else {
+        10.0
+    };
+    m * mag
+}
+
+fn superscript(s: &str) -> String {
+    s.chars()
+        .map(|c| match c {
+            '-' => '⁻',
+            '0' => '⁰',
+            '1' => '¹',
+            '2' => '²',
+            '3' => '³',
+            '4' => '⁴',
+            '5' => '⁵',
+            '6' => '⁶',
+            '7' => '⁷',
+            '8' => '⁸',
+            '9' => '⁹',
+            other => other,
+        })
+        .collect()
+}
+
+/// A tick label: `10⁻³` on log axes at decades (plain numbers when `step` is 0, i.e. when
+/// the axis spans few decades and has 1-2-5 ticks); 1-2-5 decimals on linear axes, with `×10ⁿ` for
+/// large (>= 1e5) or tiny (< 1e-3) magnitudes.
+fn tick_label(scale: Scale, v: f64, step: f64, max_abs: f64) -> String {
+    match scale {
+        Scale::Log => {
+            let r = v.round();
+            if step > 0.0 && (v - r).abs() < 1e-9 {
+                format!("10{}", superscript(&format!("{}", r as i64)))
+            } else {
+                format_number(10f64.powf(v))
+            }
+        }
+        Scale::Linear => {
+            if v == 0.0 {
+                return "0".into();
+            }
+            if !(1e-3..1e5).contains(&max_abs) {
+                let e = v.abs().log10().floor() as i32;
+                let m = v / 10f64.powi(e);
+                let m_txt = format_number((m * 100.0).round() / 100.0);
+                if m_txt == "1" {
+                    format!("10{}", superscript(&e.to_string()))
+                } else if m_txt == "-1" {
+                    format!("-10{}", superscript(&e.to_string()))
+                } else {
+                    format!("{m_txt}×10{}", superscript(&e.to_string()))
+                }
+            } else {
+                let decimals = if step > 0.0 {
+                    (-(step.log10().floor())).max(0.0) as usize
+                } else {
+                    3
+                };
+                format!("{v:.decimals$}")
+            }
+        }
+    }
+}
+
+/// `10⁻²` for powers of ten, else a plain number.
+fn format_factor(f: f64) -> String {
+    let l = f.log10();
+    if (l - l.round()).abs() < 1e-9 {
+        format!("10{}", superscript(&format!("{}", l.round() as i64)))
+    } else {
+        format_number(f)
+    }
+}
+
+fn plot_width(size: (u32, u32)) -> usize {
+    (size.0.saturating_sub(110)).max(50) as usize
+}
+
+fn build_chart<'a, 'b>(
+    area: &'a DrawingArea<SVGBackend<'b>, Shift>,
+    title: &str,
+    frame: &Frame,
+) -> std::result::Result<Chart<'a, 'b>, String> {
+    ChartBuilder::on(area)
+        .caption(title, (FONT, 24))
+        .margin(12)
+        .margin_right(26)
+        .x_label_area_size(48)
+        .y_label_area_size(78)
+        .build_cartesian_2d(frame.x.coord(), frame.y.coord())
+        .map_err(|e| e.to_string())
+}
+
+fn draw_mesh<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    frame: &Frame,
+    x_label: &str,
+    y_label: &str,
+) -> std::result::Result<(), String> {
+    let fx = |v: &f64| frame.x.label(*v);
+    let fy = |v: &f64| frame.y.label(*v);
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
+        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 17))
+        .bold_line_style(RGBColor(222, 222, 222))
+        .light_line_style(RGBColor(243, 243, 243))
+        .axis_style(RGBColor(90, 90, 90))
+        .draw()
+        .map_err(|e| e.to_string())
+}
+
+/// Maps data points to display space, splits them into runs of drawable points, and thins each
+/// run to a min/max envelope per horizontal pixel.
+fn display_runs(frame: &Frame, pts: &[(f64, f64)], width: usize) -> Vec<Vec<(f64, f64)>> {
+    let mut runs = Vec::new();
+    let mut cur = Vec::new();
+    for &(x, y) in pts {
+        match (frame.x.fwd(x), frame.y.fwd(y)) {
+            (Some(x), Some(y)) => cur.push((x, y)),
+            _ => {
+                if !cur.is_empty() {
+                    runs.push(std::mem::take(&mut cur));
+                }
+            }
+        }
+    }
+    if !cur.is_empty() {
+        runs.push(cur);
+    }
+    runs.into_iter()
+        .map(|r| decimate(&r, frame.x.lo, frame.x.hi, width))
+        .collect()
+}
+
+/// Keeps, for each of `buckets` horizontal slices, the first, lowest, highest and last point in
+/// their original order; untouched if the run is short.
+fn decimate(pts: &[(f64, f64)], lo: f64, hi: f64, buckets: usize) -> Vec<(f64, f64)> {
+    if pts.len() <= 4 * buckets || hi <= lo {
+        return pts.to_vec();
+    }
+    let bucket = |x: f64| (((x - lo) / (hi - lo)) * buckets as f64).floor() as i64;
+    let mut out = Vec::with_capacity(4 * buckets + 4);
+    let mut i = 0;
+    while i < pts.len() {
+        let b = bucket(pts[i].0);
+        let (first, mut min, mut max, mut last) = (i, i, i, i);
+        let mut j = i + 1;
+        while j < pts.len() && bucket(pts[j].0) == b {
+            if pts[j].1 < pts[min].1 {
+                min = j;
+            }
+            if pts[j].1 > pts[max].1 {
+                max = j;
+            }
+            last = j;
+            j += 1;
+        }
+        let mut idx = [first, min, max, last];
+        idx.sort_unstable();
+        let mut prev = usize::MAX;
+        for k in idx {
+            if k != prev {
+                out.push(pts[k]);
+                prev = k;
+            }
+        }
+        i = j;
+    }
+    out
+}
+
+fn draw_runs<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    runs: Vec<Vec<(f64, f64)>>,
+    style: ShapeStyle,
+    label: Option<String>,
+) -> std::result::Result<(), String> {
+    let mut label = label;
+    for run in runs {
+        let s = if run.len() == 1 {
+            chart
+                .draw_series(std::iter::once(Circle::new(run[0], 1, style.filled())))
+                .map_err(|e| e.to_string())?
+        } else {
+            chart
+                .draw_series(LineSeries::new(run, style))
+                .map_err(|e| e.to_string())?
+        };
+        if let Some(l) = label.take() {
+            s.label(l).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], style.stroke_width(2))
+            });
+        }
+    }
+    if let Some(l) = label {
+        // A curve with nothing drawable still gets its legend entry.
+        chart
+            .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+            .map_err(|e| e.to_string())?
+            .label(l)
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 20, y)], style.stroke_width(2))
+            });
+    }
+    Ok(())
+}
+
+/// The segment of `log10 S = g(log10 f)` over `[f_lo, f_hi]` clipped to the frame.
+fn line_in_frame(
+    frame: &Frame,
+    f_lo: f64,
+    f_hi: f64,
+    g: impl Fn(f64) -> f64,
+) -> Option<((f64, f64), (f64, f64))> {
+    let (a, b) = (fwd(Scale::Log, f_lo)?, fwd(Scale::Log, f_hi)?);
+    let (a, b) = (a.min(b), a.max(b));
+    clip_segment(frame, (a, g(a)), (b, g(b)))
+}
+
+/// Liang-Barsky clipping of a segment to the frame.
+fn clip_segment(frame: &Frame, p: (f64, f64), q: (f64, f64)) -> Option<((f64, f64), (f64, f64))> {
+    let (dx, dy) = (q.0 - p.0, q.1 - p.1);
+    let mut t0: f64 = 0.0;
+    let mut t1: f64 = 1.0;
+    for (pk, qk) in [
+        (-dx, p.0 - frame.x.lo),
+        (dx, frame.x.hi - p.0),
+        (-dy, p.1 - frame.y.lo),
+        (dy, frame.y.hi - p.1),
+    ] {
+        if pk == 0.0 {
+            if qk < 0.0 {
+                return None;
+            }
+        } else {
+            let r = qk / pk;
+            if pk < 0.0 {
+                t0 = t0.max(r);
+            } else {
+                t1 = t1.min(r);
+            }
+        }
+    }
+    if t0 > t1 || !t0.is_finite() || !t1.is_finite() {
+        return None;
+    }
+    Some((
+        (p.0 + t0 * dx, p.1 + t0 * dy),
+        (p.0 + t1 * dx, p.1 + t1 * dy),
+    ))
+}
+
+fn darken(c: RGBColor) -> RGBColor {
+    RGBColor(
+        (c.0 as f64 * 0.62) as u8,
+        (c.1 as f64 * 0.62) as u8,
+        (c.2 as f64 * 0.62) as u8,
+    )
+}
+
+/// Places the legend in the corner with the fewest data points.
+fn draw_legend<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    frame: &Frame,
+    pts: &[(f64, f64)],
+    entries: &[String],
+    size: (u32, u32),
+) -> std::result::Result<(), String> {
+    if entries.iter().all(|e| e.is_empty()) {
+        return Ok(());
+    }
+    let longest = entries.iter().map(|e| e.chars().count()).max().unwrap_or(0);
+    let (pw, ph) = (
+        size.0.saturating_sub(120).max(1) as f64,
+        size.1.saturating_sub(110).max(1) as f64,
+    );
+    let fw = ((longest as f64 * 7.5 + 50.0) / pw).min(1.0);
+    let fh = ((entries.len() as f64 * 19.0 + 16.0) / ph).min(1.0);
+    let corners = [
+        (
+            SeriesLabelPosition::UpperRight,
+            (1.0 - fw, 1.0),
+            (1.0 - fh, 1.0),
+        ),
+        (SeriesLabelPosition::UpperLeft, (0.0, fw), (1.0 - fh, 1.0)),
+        (SeriesLabelPosition::LowerLeft, (0.0, fw), (0.0, fh)),
+        (SeriesLabelPosition::LowerRight, (1.0 - fw, 1.0), (0.0, fh)),
+    ];
+    let nx = |x: f64| (x - frame.x.lo) / (frame.x.hi - frame.x.lo);
+    let ny = |y: f64| (y - frame.y.lo) / (frame.y.hi - frame.y.lo);
+    let mut best = SeriesLabelPosition::UpperRight;
+    let mut best_count = usize::MAX;
+    for (pos, (x0, x1), (y0, y1)) in corners {
+        let count = pts
+            .iter()
+            .filter(|p| frame.contains(**p))
+            .filter(|p| {
+                let (u, v) = (nx(p.0), ny(p.1));
+                u >= x0 && u <= x1 && v >= y0 && v <= y1
+            })
+            .count();
+        if count < best_count {
+            best = pos;
+            best_count = count;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(best)
+        .margin(12)
+        .legend_area_size(26)
+        .background_style(WHITE.mix(0.88))
+        .border_style(RGBColor(190, 190, 190))
+        .label_font((FONT, 15))
+        .draw()
+        .map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn count(svg: &str, needle: &str) -> usize {
+        svg.matches(needle).count()
+    }
+
+    #[test]
+    fn spectrum_plot_has_curves_fit_legend_and_reference() {
+        let f: Vec<f64> = (1..2000).map(|i| i as f64 * 1e-4).collect();
+        let s1: Vec<f64> = f.iter().map(|f| 0.01 * f.powf(-0.96)).collect();
+        let s2: Vec<f64> = f.iter().map(|f| 0.001 * f.powf(-2.0)).collect();
+        let plot = SpectrumPlot {
+            title: "Fig. 4: spectra of x_top and K".into(),
+            curves: vec![
+                SpectrumCurve {
+                    label: "x_top".into(),
+                    f: f.clone(),
+                    s: s1,
+                    fit: Some(PowerLawFit {
+                        alpha: -0.96,
+                        alpha_err: Some(0.02),
+                        intercept: -2.0,
+                        f_lo: 5e-4,
+                        f_hi: 1e-2,
+                    }),
+                    shift: None,
+                },
+                SpectrumCurve {
+                    label: "K".into(),
+                    f,
+                    s: s2,
+                    fit: None,
+                    shift: Some(0.01),
+                },
+            ],
+            references: vec![ReferenceSlope {
+                label: "f^-2 (reference)".into(),
+                slope: -2.0,
+                f_anchor: 1e-3,
+                s_anchor: 1e3,
+                f_lo: 1e-4,
+                f_hi: 1e-1,
+            }],
+            ..Default::default()
+        };
+        let svg = spectrum_svg(&plot).unwrap();
+        assert!(svg.starts_with("<svg"), "{}", &svg[..100]);
+        assert!(svg.contains("Fig. 4: spectra of x_top and K"));
+        assert!(
+            svg.contains("x_top (α = -0.96 ± 0.02)"),
+            "legend shows alpha"
+        );
+        assert!(svg.contains("K ×10⁻²"), "legend shows the shift");
+        assert!(svg.contains("f^-2 (reference)"));
+        assert!(svg.contains("f [1/sqrt(d/g)]") && svg.contains("S(f)"));
+        assert!(svg.contains("10⁻³"), "decade tick labels");
+        assert!(count(&svg, "<polyline") >= 3, "two curves and a fit line");
+        // Deterministic output.
+        assert_eq!(svg, spectrum_svg(&plot).unwrap());
+    }
+
+    #[test]
+    fn time_series_thins_long_series_and_shades_intervals() {
+        let n = 200_000;
+        let x: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let y: Vec<f64> = (0..n)
+            .map(|i| ((i as f64) * 0.001).sin() + if i == 123_456 { 50.0 } else { 0.0 })
+            .collect();
+        let plot = TimeSeriesPlot {
+            title: "k_r".into(),
+            y: Axis::linear("k_r [m g d]"),
+            series: vec![Series {
+                label: "k_r".into(),
+                x,
+                y,
+            }],
+            intervals: vec![
+                Interval {
+                    start: 0.0,
+                    end: 5e4,
+                    label: "left mode".into(),
+                },
+                Interval {
+                    start: 1e5,
+                    end: 1.5e5,
+                    label: "left mode".into(),
+                },
+                Interval {
+                    start: 5e4,
+                    end: 1e5,
+                    label: "competitive".into(),
+                },
+            ],
+            h_lines: vec![HLine {
+                y: 0.0,
+                label: None,
+            }],
+            ..Default::default()
+        };
+        let svg = time_series_svg(&plot).unwrap();
+        assert!(svg.len() < 400_000, "thinned: {} bytes", svg.len());
+        assert!(svg.contains("left mode") && svg.contains("competitive"));
+        assert_eq!(count(&svg, "left mode"), 1, "one legend entry per label");
+        // The spike at 50 must survive the thinning: the y range reaches 50.
+        assert!(svg.contains("\n50\n"), "spike kept in range");
+        assert!(
+            svg.contains("×10⁵") || svg.contains("10⁵"),
+            "large ticks as powers"
+        );
+    }
+
+    #[test]
+    fn log_y_breaks_lines_at_zero() {
+        let plot = TimeSeriesPlot {
+            title: "k_l".into(),
+            y: Axis::log("k_l [m g d]"),
+            series: vec![Series {
+                label: "k_l".into(),
+                x: vec![0.0, 1.0, 2.0, 3.0, 4.0, 5.0],
+                y: vec![1.0, 2.0, 0.0, 0.0, 3.0, 10.0],
+            }],
+            ..Default::default()
+        };
+        let svg = time_series_svg(&plot).unwrap();
+        let series_lines = svg
+            .lines()
+            .filter(|l| {
+                l.starts_with("<polyline") && l.contains("stroke=\"#1F77B4\" stroke-width=\"1\"")
+            })
+            .count();
+        assert_eq!(series_lines, 2, "the line breaks at the zeros");
+    }
+
+    #[test]
+    fn heat_map_with_colour_bar() {
+        let (nx, ny) = (20, 30);
+        let values: Vec<f64> = (0..nx * ny)
+            .map(|i| if i % 7 == 0 { 0.0 } else { (i as f64).powi(2) })
+            .collect();
+        let map = HeatMap {
+            title: "Fig. 8: kinetic energy".into(),
+            colour_label: "KE [m g d]".into(),
+            x_edges: (0..=nx).map(|i| -40.0 + 4.0 * i as f64).collect(),
+            y_edges: (0..=ny).map(|i| 10.0 * i as f64).collect(),
+            values,
+            ..Default::default()
+        };
+        let svg = heat_map_svg(&map).unwrap();
+        assert!(svg.contains("KE [m g d]") && svg.contains("x [d]"));
+        let (r, g, b) = viridis(0.0);
+        let lowest = format!("#{r:02X}{g:02X}{b:02X}");
+        assert!(svg.contains(&lowest), "zero cells in the lowest colour");
+        assert!(count(&svg, "<rect") >= nx * ny + 120);
+        let bad = HeatMap {
+            values: vec![1.0; 3],
+            ..map.clone()
+        };
+        assert!(heat_map_svg(&bad)
+            .unwrap_err()
+            .to_string()
+            .contains("edges"));
+    }
+
+    #[test]
+    fn scatter_with_error_bars_and_log_x() {
+        let groups: Vec<Group> = [20.0, 40.0, 80.0, 160.0]
+            .iter()
+            .map(|w| Group {
+                label: format!("w = {w}"),
+                x: vec![2.0, 5.0, 10.0, 20.0, 70.0],
+                y: [-1.0, -1.2, -1.5, -1.7, -1.9]
+                    .iter()
+                    .map(|a| a - w / 1000.0)
+                    .collect(),
+                y_err: Some(vec![0.05; 5]),
+            })
+            .collect();
+        let plot = ScatterPlot {
+            title: "Fig. 5: alpha against T".into(),
+            x: Axis::log("T [sqrt(d/g)]"),
+            y: Axis::linear("alpha"),
+            groups,
+            h_lines: vec![HLine {
+                y: -1.0,
+                label: Some("alpha = -1".into()),
+            }],
+            ..Default::default()
+        };
+        let svg = scatter_svg(&plot).unwrap();
+        for w in ["w = 20", "w = 40", "w = 80", "w = 160", "alpha = -1"] {
+            assert!(svg.contains(w), "{w}");
+        }
+        let bad = ScatterPlot {
+            groups: vec![Group {
+                label: "x".into(),
+                x: vec![1.0],
+                y: vec![1.0, 2.0],
+                y_err: None,
+            }],
+            ..plot
+        };
+        assert!(scatter_svg(&bad).is_err());
+    }
+
+    #[test]
+    fn empty_plots_do_not_fail() {
+        assert!(spectrum_svg(&SpectrumPlot::default()).is_ok());
+        assert!(time_series_svg(&TimeSeriesPlot::default()).is_ok());
+        assert!(scatter_svg(&ScatterPlot::default()).is_ok());
+    }
+
+    #[test]
+    fn tick_helpers() {
+        assert_eq!(tick_label(Scale::Log, -3.0, 1.0, 3.0), "10⁻³");
+        assert_eq!(tick_label(Scale::Linear, 0.5, 0.5, 2.0), "0.5");
+        assert_eq!(tick_label(Scale::Linear, 20.0, 10.0, 80.0), "20");
+        assert_eq!(tick_label(Scale::Linear, 5e5, 5e5, 2e6), "5×10⁵");
+        assert_eq!(tick_label(Scale::Linear, 1e6, 5e5, 2e6), "10⁶");
+        let (bold, light, _) = ticks(Scale::Log, -4.2, -0.8);
+        assert_eq!(bold, vec![-4.0, -3.0, -2.0, -1.0]);
+        assert!(!light.is_empty());
+        let (bold, _, step) = ticks(Scale::Linear, -0.1, 2.1);
+        assert_eq!(step, 0.5);
+        assert_eq!(bold, vec![0.0, 0.5, 1.0, 1.5, 2.0]);
+        assert_eq!(format_factor(0.01), "10⁻²");
+        assert_eq!(format_factor(0.3), "0.3");
+        let f = Frame::new(Scale::Linear, (0.0, 1.0), Scale::Linear, (0.0, 1.0));
+        let seg = clip_segment(&f, (-1.0, 0.5), (2.0, 0.5)).unwrap();
+        assert_eq!(seg, ((0.0, 0.5), (1.0, 0.5)));
+        assert!(clip_segment(&f, (-1.0, 2.0), (2.0, 2.0)).is_none());
+        let pts: Vec<(f64, f64)> = (0..10_000).map(|i| (i as f64, (i % 17) as f64)).collect();
+        let d = decimate(&pts, 0.0, 10_000.0, 100);
+        assert!(d.len() <= 400 && d.iter().any(|p| p.1 == 16.0) && d.iter().any(|p| p.1 == 0.0));
+    }
+}

@@ -1,0 +1,807 @@
+//! The report: `reports/<profile>/index.html` and `index.md` from every experiment's outputs.
+//!
+//! [`build_report`] reads, for each experiment of the registry in order, its directory
+//! `reports/<profile>/<name>/`: the manifest (wall time, threads, commit, files), `result.toml`
+//! (comparisons, numbers, summary, notes) and the SVGs the manifest lists, and re-verifies the
+//! files' hashes. It writes one self-contained HTML page (SVGs inlined, CSS inline, no scripts,
+//! readable when opened from disk) and a Markdown page with relative image links for browsing
+//! the committed report on a forge. The report contains nothing that changes when nothing was
+//! re-run (no generation time), so regenerating it leaves it byte-identical.
+//!
+//! The page opens with how to regenerate everything, then a "paper vs this run" table of every
+//! comparison of every experiment, then one section per experiment. Experiments without outputs
+//! are listed as not run, with the command that runs them.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use super::atomic::write_atomic;
+use super::error::{ExperimentError, Result};
+use super::manifest::{verify, Manifest, VerifyReport, MANIFEST_FILE};
+use super::profile::Profile;
+use super::result::{format_number, verdict_is_success, Comparison, ResultDoc, RESULT_FILE};
+use super::runner::{Experiment, Registry};
+
+/// The paper the report reproduces.
+pub const PAPER_TITLE: &str =
+    "Sandpile formation process and changes of the flow state on its slopes";
+
+/// The paper's author.
+pub const PAPER_AUTHOR: &str = "C. Urabe";
+
+/// The root of the reports tree: `$SANDPILE_REPORTS_DIR` if set and non-empty, else
+/// `<crate dir>/reports` (the crate dir fixed at compile time) if the crate dir exists, else
+/// `./reports`.
+pub fn reports_root() -> PathBuf {
+    if let Some(d) = std::env::var_os("SANDPILE_REPORTS_DIR") {
+        if !d.is_empty() {
+            return PathBuf::from(d);
+        }
+    }
+    let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    if crate_dir.is_dir() {
+        crate_dir.join("reports")
+    } else {
+        PathBuf::from("reports")
+    }
+}
+
+/// The output directory of experiment `name` at `profile` under `root`:
+/// `<root>/<profile>/<name>`.
+pub fn experiment_dir(root: &Path, profile: Profile, name: &str) -> PathBuf {
+    root.join(profile.as_str()).join(name)
+}
+
+/// The files [`build_report`] wrote.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReportPaths {
+    /// `<root>/<profile>/index.html`.
+    pub html: PathBuf,
+    /// `<root>/<profile>/index.md`.
+    pub markdown: PathBuf,
+}
+
+enum Status {
+    NotRun,
+    Incomplete,
+    Done(Box<Done>),
+}
+
+struct Done {
+    manifest: Manifest,
+    result: std::result::Result<Option<ResultDoc>, String>,
+    verify: std::result::Result<VerifyReport, String>,
+    svgs: Vec<(String, String)>,
+}
+
+struct Entry {
+    exp: &'static dyn Experiment,
+    status: Status,
+}
+
+fn command_for(exp: &dyn Experiment, profile: Profile) -> String {
+    format!("make {} PROFILE={profile}", exp.target())
+}
+
+fn collect(root: &Path, profile: Profile, exp: &'static dyn Experiment) -> Entry {
+    let dir = experiment_dir(root, profile, exp.name());
+    let status = if !dir.join(MANIFEST_FILE).is_file() {
+        if dir.is_dir() {
+            Status::Incomplete
+        } else {
+            Status::NotRun
+        }
+    } else {
+        match Manifest::read(&dir) {
+            Err(_) => Status::Incomplete,
+            Ok(manifest) => {
+                let result = if manifest.file(RESULT_FILE).is_some() {
+                    ResultDoc::read(&dir.join(RESULT_FILE))
+                        .map(Some)
+                        .map_err(|e| e.to_string())
+                } else {
+                    Ok(None)
+                };
+                let verify = verify(&dir).map_err(|e| e.to_string());
+                let svgs = manifest
+                    .files
+                    .iter()
+                    .filter(|f| f.path.ends_with(".svg"))
+                    .filter_map(|f| {
+                        std::fs::read_to_string(dir.join(&f.path))
+                            .ok()
+                            .map(|s| (f.path.clone(), s))
+                    })
+                    .collect();
+                Status::Done(Box::new(Done {
+                    manifest,
+                    result,
+                    verify,
+                    svgs,
+                }))
+            }
+        }
+    };
+    Entry { exp, status }
+}
+
+/// Regenerates `<reports_root>/<profile>/index.html` and `index.md`. See the module docs.
+pub fn build_report(
+    reports_root: &Path,
+    profile: Profile,
+    registry: &Registry,
+) -> Result<ReportPaths> {
+    let entries: Vec<Entry> = registry
+        .iter()
+        .map(|e| collect(reports_root, profile, e))
+        .collect();
+    let dir = reports_root.join(profile.as_str());
+    std::fs::create_dir_all(&dir).map_err(|e| ExperimentError::io(&dir, e))?;
+    let html = dir.join("index.html");
+    let markdown = dir.join("index.md");
+    write_atomic(&html, render_html(&entries, profile).as_bytes())?;
+    write_atomic(&markdown, render_markdown(&entries, profile).as_bytes())?;
+    Ok(ReportPaths { html, markdown })
+}
+
+// ---------------------------------------------------------------------------------------------
+// Shared helpers
+// ---------------------------------------------------------------------------------------------
+
+fn esc(s: &str) -> String {
+    let mut o = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => o.push_str("&amp;"),
+            '<' => o.push_str("&lt;"),
+            '>' => o.push_str("&gt;"),
+            '"' => o.push_str("&quot;"),
+            '\'' => o.push_str("&#39;"),
+            c => o.push(c),
+        }
+    }
+    o
+}
+
+fn md_cell(s: &str) -> String {
+    s.replace('|', "\\|")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('\n', " ")
+}
+
+/// `2026-05-01 12:34 UTC` from seconds since the epoch.
+fn utc_text(secs: u64) -> String {
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    // Civil-from-days (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = if m <= 2 { y + 1 } else { y };
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02} UTC",
+        rem / 3600,
+        (rem % 3600) / 60
+    )
+}
+
+fn duration_text(s: f64) -> String {
+    if s < 60.0 {
+        format!("{s:.1} s")
+    } else if s < 3600.0 {
+        format!("{:.1} min", s / 60.0)
+    } else {
+        format!("{:.2} h", s / 3600.0)
+    }
+}
+
+fn commit_text(m: &Manifest) -> String {
+    match (&m.git_commit, m.git_dirty) {
+        (Some(c), Some(true)) => format!("{} (with uncommitted changes)", &c[..c.len().min(12)]),
+        (Some(c), _) => c[..c.len().min(12)].to_string(),
+        (None, _) => "unknown (not a git checkout)".into(),
+    }
+}
+
+fn verdict_class(v: &str) -> &'static str {
+    if verdict_is_success(v) {
+        "ok"
+    } else if v.starts_with("disagrees") || v == super::result::TREND_NOT_REPRODUCED {
+        "bad"
+    } else if v.starts_with("n/a") {
+        "na"
+    } else {
+        "warn"
+    }
+}
+
+fn all_comparisons(entries: &[Entry]) -> Vec<(&'static dyn Experiment, &Comparison)> {
+    let mut out = Vec::new();
+    for e in entries {
+        if let Status::Done(d) = &e.status {
+            if let Ok(Some(r)) = &d.result {
+                for c in &r.comparisons {
+                    out.push((e.exp, c));
+                }
+            }
+        }
+    }
+    out
+}
+
+fn tally(rows: &[(&'static dyn Experiment, &Comparison)]) -> String {
+    let (mut ok, mut bad, mut na, mut other) = (0, 0, 0, 0);
+    for (_, c) in rows {
+        match verdict_class(&c.verdict) {
+            "ok" => ok += 1,
+            "bad" => bad += 1,
+            "na" => na += 1,
+            _ => other += 1,
+        }
+    }
+    let mut s = format!("{ok} agree or reproduce the trend, {bad} do not");
+    if na > 0 {
+        s.push_str(&format!(", {na} have nothing to compare with"));
+    }
+    if other > 0 {
+        s.push_str(&format!(", {other} other"));
+    }
+    s
+}
+
+fn verify_text(v: &std::result::Result<VerifyReport, String>) -> (bool, String) {
+    match v {
+        Ok(r) if r.ok => (
+            true,
+            format!("all {} listed files match their hashes", r.matched),
+        ),
+        Ok(r) => (
+            false,
+            format!(
+                "MODIFIED since the run: {} missing, {} changed (run `sandpile verify {}`)",
+                r.missing.len(),
+                r.changed.len(),
+                r.dir.display()
+            ),
+        ),
+        Err(e) => (false, format!("cannot verify: {e}")),
+    }
+}
+
+fn strip_xml_prolog(svg: &str) -> &str {
+    match (svg.find("<?xml"), svg.find("<svg")) {
+        (Some(_), Some(i)) => &svg[i..],
+        _ => svg,
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// HTML
+// ---------------------------------------------------------------------------------------------
+
+const CSS: &str = r#"
+:root { --fg:#1d2125; --muted:#5f6b76; --line:#dde2e6; --bg:#ffffff; --panel:#f6f8fa;
+        --ok:#1a7f37; --okbg:#dafbe1; --bad:#b42318; --badbg:#fee4e2; --warn:#9a6700;
+        --warnbg:#fff8c5; --na:#57606a; --nabg:#eef1f4; }
+* { box-sizing: border-box; }
+body { margin:0; background:var(--bg); color:var(--fg);
+       font:16px/1.55 -apple-system,"Segoe UI",Helvetica,Arial,sans-serif; }
+main { max-width: 1080px; margin: 0 auto; padding: 28px 24px 80px; }
+h1 { font-size: 1.75rem; line-height:1.25; margin: 0 0 4px; }
+h2 { font-size: 1.35rem; margin: 44px 0 10px; padding-bottom: 6px; border-bottom: 1px solid var(--line); }
+h3 { font-size: 1.05rem; margin: 22px 0 8px; }
+p.sub, p.meta { color: var(--muted); margin: 4px 0 12px; }
+a { color:#0969da; text-decoration:none; } a:hover { text-decoration:underline; }
+code, pre { font-family: ui-monospace,SFMono-Regular,Menlo,Consolas,monospace; font-size: .88em; }
+pre { background: var(--panel); border:1px solid var(--line); border-radius:6px; padding:10px 12px; overflow-x:auto; }
+table { border-collapse: collapse; width: 100%; margin: 8px 0 16px; font-size: .94rem; }
+th, td { text-align:left; padding: 6px 10px; border-bottom: 1px solid var(--line); vertical-align: top; }
+th { background: var(--panel); font-weight: 600; }
+td.num { font-variant-numeric: tabular-nums; white-space: nowrap; }
+.badge { display:inline-block; padding: 1px 8px; border-radius: 10px; font-size:.85rem; white-space:nowrap; }
+.badge.ok { color:var(--ok); background:var(--okbg); } .badge.bad { color:var(--bad); background:var(--badbg); }
+.badge.warn { color:var(--warn); background:var(--warnbg); } .badge.na { color:var(--na); background:var(--nabg); }
+nav ol { columns: 2; padding-left: 20px; } nav li { margin: 2px 0; }
+figure { margin: 14px 0 20px; } figure svg { width: 100%; height: auto; max-width: 860px; display:block;
+         border:1px solid var(--line); border-radius:6px; }
+figcaption { color: var(--muted); font-size: .85rem; margin-top: 4px; }
+.notrun { background: var(--panel); border:1px dashed var(--line); border-radius:6px; padding: 10px 14px; }
+details { margin: 8px 0; } summary { cursor: pointer; color: var(--muted); }
+ul.files { padding-left: 20px; } ul.files li { margin: 1px 0; }
+"#;
+
+fn render_html(entries: &[Entry], profile: Profile) -> String {
+    let mut h = String::new();
+    let title = format!("{PAPER_TITLE}: reproduction report ({profile} profile)");
+    let _ = write!(
+        h,
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n\
+         <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n\
+         <title>{}</title>\n<style>{CSS}</style>\n</head>\n<body>\n<main>\n",
+        esc(&title)
+    );
+    let _ = writeln!(h, "<h1>{}</h1>", esc(PAPER_TITLE));
+    let n_done = entries
+        .iter()
+        .filter(|e| matches!(e.status, Status::Done(_)))
+        .count();
+    let _ = writeln!(
+        h,
+        "<p class=\"sub\">Reproduction of {} &middot; profile <b>{profile}</b> &middot; {n_done} of {} \
+         experiments run &middot; <code>sandpile</code> {}</p>",
+        esc(PAPER_AUTHOR),
+        entries.len(),
+        env!("CARGO_PKG_VERSION")
+    );
+
+    // How to regenerate.
+    let _ = writeln!(h, "<h2 id=\"regenerate\">How to regenerate</h2>");
+    let _ = writeln!(
+        h,
+        "<p>Everything on this page is produced by the commands below, run from the crate \
+         directory. Runs are deterministic (seeds derive from experiment, parameter point and \
+         replica) and resumable (finished tasks are cached). Profiles: <code>ci</code> (seconds), \
+         <code>quick</code> (the paper's qualitative results in under 30 minutes on 2 cores), \
+         <code>paper</code> (the paper's sizes).</p>"
+    );
+    let _ = writeln!(
+        h,
+        "<pre>make all PROFILE={profile}      # every experiment, then this report\n\
+         make report PROFILE={profile}   # only this page, from existing outputs\n\
+         sandpile verify reports/{profile}   # re-check every output against its manifest</pre>"
+    );
+    let _ = writeln!(
+        h,
+        "<table><tr><th>experiment</th><th>command</th><th>reads</th></tr>"
+    );
+    for e in entries {
+        let deps = e.exp.depends_on().join(", ");
+        let _ = writeln!(
+            h,
+            "<tr><td><a href=\"#exp-{}\">{}</a></td><td><code>{}</code></td><td>{}</td></tr>",
+            esc(e.exp.name()),
+            esc(e.exp.title()),
+            esc(&command_for(e.exp, profile)),
+            esc(&deps)
+        );
+    }
+    let _ = writeln!(h, "</table>");
+
+    // Paper vs this run.
+    let rows = all_comparisons(entries);
+    let _ = writeln!(h, "<h2 id=\"summary\">Paper vs this run</h2>");
+    if rows.is_empty() {
+        let _ = writeln!(h, "<p class=\"notrun\">No experiment has results yet.</p>");
+    } else {
+        let _ = writeln!(
+            h,
+            "<p class=\"meta\">{} comparisons: {}.</p>",
+            rows.len(),
+            tally(&rows)
+        );
+        let _ = writeln!(
+            h,
+            "<table><tr><th>item</th><th>quantity</th><th>paper</th><th>this run</th>\
+             <th>verdict</th></tr>"
+        );
+        for (exp, c) in &rows {
+            let mut verdict = format!(
+                "<span class=\"badge {}\">{}</span>",
+                verdict_class(&c.verdict),
+                esc(&c.verdict)
+            );
+            if !c.note.is_empty() {
+                let _ = write!(verdict, "<br><small>{}</small>", esc(&c.note));
+            }
+            let _ = writeln!(
+                h,
+                "<tr><td><a href=\"#exp-{}\">{}</a></td><td>{}</td><td>{}</td>\
+                 <td class=\"num\">{}</td><td>{}</td></tr>",
+                esc(exp.name()),
+                esc(exp.target()),
+                esc(&c.quantity),
+                esc(c.paper.as_deref().unwrap_or("—")),
+                esc(&c.ours_text()),
+                verdict
+            );
+        }
+        let _ = writeln!(h, "</table>");
+    }
+
+    // Contents.
+    let _ = writeln!(h, "<nav><h3>Contents</h3><ol>");
+    for e in entries {
+        let state = match e.status {
+            Status::Done(_) => "",
+            Status::Incomplete => " (incomplete)",
+            Status::NotRun => " (not run)",
+        };
+        let _ = writeln!(
+            h,
+            "<li><a href=\"#exp-{}\">{}</a>{state}</li>",
+            esc(e.exp.name()),
+            esc(e.exp.title())
+        );
+    }
+    let _ = writeln!(h, "</ol></nav>");
+
+    // One section per experiment.
+    for e in entries {
+        let name = e.exp.name();
+        let _ = writeln!(
+            h,
+            "<section id=\"exp-{}\">\n<h2>{}</h2>",
+            esc(name),
+            esc(e.exp.title())
+        );
+        match &e.status {
+            Status::NotRun | Status::Incomplete => {
+                let what = if matches!(e.status, Status::NotRun) {
+                    "Not run yet at this profile."
+                } else {
+                    "Started but not completed (no manifest): re-run to resume it."
+                };
+                let _ = writeln!(
+                    h,
+                    "<p class=\"notrun\">{what} Run it with <code>{}</code> (or <code>sandpile run {} \
+                     --profile {profile}</code>).</p>",
+                    esc(&command_for(e.exp, profile)),
+                    esc(name)
+                );
+            }
+            Status::Done(d) => html_section(&mut h, e.exp, d, profile),
+        }
+        let _ = writeln!(h, "</section>");
+    }
+    let _ = writeln!(h, "</main>\n</body>\n</html>");
+    h
+}
+
+fn html_section(h: &mut String, exp: &dyn Experiment, d: &Done, profile: Profile) {
+    let m = &d.manifest;
+    let name = exp.name();
+    let (verified, vtext) = verify_text(&d.verify);
+    let _ = writeln!(
+        h,
+        "<p class=\"meta\">Run in {} on {} thread(s){} &middot; commit {} &middot; {} tasks ({} \
+         reused from cache) &middot; <span class=\"badge {}\">{}</span></p>",
+        duration_text(m.wall_time_s),
+        m.threads,
+        m.started_utc
+            .map(|s| format!(", started {}", utc_text(s)))
+            .unwrap_or_default(),
+        esc(&commit_text(m)),
+        m.tasks_total,
+        m.tasks_cached,
+        if verified { "ok" } else { "bad" },
+        esc(&vtext)
+    );
+    let _ = writeln!(
+        h,
+        "<p class=\"meta\">Regenerate: <code>{}</code></p>",
+        esc(&command_for(exp, profile))
+    );
+    match &d.result {
+        Ok(Some(r)) => {
+            if !r.summary.is_empty() {
+                let _ = writeln!(h, "<p>{}</p>", esc(&r.summary));
+            }
+            for (path, svg) in &d.svgs {
+                let _ = writeln!(
+                    h,
+                    "<figure>\n{}\n<figcaption><a href=\"{}/{}\">{}</a></figcaption>\n</figure>",
+                    strip_xml_prolog(svg),
+                    esc(name),
+                    esc(path),
+                    esc(path)
+                );
+            }
+            if !r.comparisons.is_empty() {
+                let _ = writeln!(
+                    h,
+                    "<h3>Paper vs this run</h3>\n<table><tr><th>quantity</th><th>paper</th>\
+                     <th>this run</th><th>verdict</th><th>note</th></tr>"
+                );
+                for c in &r.comparisons {
+                    let _ = writeln!(
+                        h,
+                        "<tr><td>{}</td><td>{}</td><td class=\"num\">{}</td><td><span class=\"badge \
+                         {}\">{}</span></td><td>{}</td></tr>",
+                        esc(&c.quantity),
+                        esc(c.paper.as_deref().unwrap_or("—")),
+                        esc(&c.ours_text()),
+                        verdict_class(&c.verdict),
+                        esc(&c.verdict),
+                        esc(&c.note)
+                    );
+                }
+                let _ = writeln!(h, "</table>");
+            }
+            if !r.numbers.is_empty() {
+                let _ = writeln!(
+                    h,
+                    "<details><summary>Derived numbers ({})</summary>\n<table><tr><th>name</th>\
+                     <th>value</th></tr>",
+                    r.numbers.len()
+                );
+                for (k, v) in &r.numbers {
+                    let _ = writeln!(
+                        h,
+                        "<tr><td><code>{}</code></td><td class=\"num\">{}</td></tr>",
+                        esc(k),
+                        esc(&format_number(*v))
+                    );
+                }
+                let _ = writeln!(h, "</table></details>");
+            }
+            if !r.notes.is_empty() {
+                let _ = writeln!(h, "<h3>Notes</h3><ul>");
+                for n in &r.notes {
+                    let _ = writeln!(h, "<li>{}</li>", esc(n));
+                }
+                let _ = writeln!(h, "</ul>");
+            }
+        }
+        Ok(None) => {
+            for (path, svg) in &d.svgs {
+                let _ = writeln!(
+                    h,
+                    "<figure>\n{}\n<figcaption>{}</figcaption>\n</figure>",
+                    strip_xml_prolog(svg),
+                    esc(path)
+                );
+            }
+            let _ = writeln!(
+                h,
+                "<p class=\"meta\">This experiment writes no result.toml.</p>"
+            );
+        }
+        Err(e) => {
+            let _ = writeln!(
+                h,
+                "<p class=\"notrun\">result.toml unreadable: {}</p>",
+                esc(e)
+            );
+        }
+    }
+    // Data files.
+    let data: Vec<_> = m
+        .files
+        .iter()
+        .filter(|f| !f.path.starts_with("tasks/") && !f.path.ends_with(".svg"))
+        .collect();
+    let n_tasks = m
+        .files
+        .iter()
+        .filter(|f| f.path.starts_with("tasks/"))
+        .count();
+    let _ = writeln!(h, "<h3>Data</h3><ul class=\"files\">");
+    for f in data {
+        let _ = writeln!(
+            h,
+            "<li><a href=\"{0}/{1}\">{1}</a> <small>({2} bytes)</small></li>",
+            esc(name),
+            esc(&f.path),
+            f.bytes
+        );
+    }
+    let _ = writeln!(
+        h,
+        "<li><a href=\"{0}/{MANIFEST_FILE}\">{MANIFEST_FILE}</a> <small>(hashes of every file, \
+         seeds, config)</small></li>",
+        esc(name)
+    );
+    if n_tasks > 0 {
+        let _ = writeln!(
+            h,
+            "<li><a href=\"{}/tasks/\">tasks/</a> <small>({n_tasks} cached task files)</small></li>",
+            esc(name)
+        );
+    }
+    let _ = writeln!(h, "</ul>");
+    let _ = writeln!(
+        h,
+        "<details><summary>Configuration ({}, profile [{profile}], sha256 {})</summary>\
+         <pre>{}</pre></details>",
+        esc(&m.config_file),
+        esc(&m.config_sha256[..m.config_sha256.len().min(12)]),
+        esc(&m.config_profile_text)
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// Markdown
+// ---------------------------------------------------------------------------------------------
+
+fn render_markdown(entries: &[Entry], profile: Profile) -> String {
+    let mut md = String::new();
+    let _ = writeln!(md, "# {PAPER_TITLE}\n");
+    let n_done = entries
+        .iter()
+        .filter(|e| matches!(e.status, Status::Done(_)))
+        .count();
+    let _ = writeln!(
+        md,
+        "Reproduction of {PAPER_AUTHOR}. Profile **{profile}**; {n_done} of {} experiments run; \
+         `sandpile` {}. The HTML version of this page (`index.html`) has the plots inline.\n",
+        entries.len(),
+        env!("CARGO_PKG_VERSION")
+    );
+    let _ = writeln!(md, "## How to regenerate\n");
+    let _ = writeln!(
+        md,
+        "```sh\nmake all PROFILE={profile}      # every experiment, then this report\n\
+         make report PROFILE={profile}   # only the report, from existing outputs\n\
+         sandpile verify reports/{profile}   # re-check every output against its manifest\n```\n"
+    );
+    let _ = writeln!(md, "| experiment | command | reads |\n| --- | --- | --- |");
+    for e in entries {
+        let _ = writeln!(
+            md,
+            "| [{}](#{}) | `{}` | {} |",
+            md_cell(e.exp.title()),
+            e.exp.name(),
+            command_for(e.exp, profile),
+            md_cell(&e.exp.depends_on().join(", "))
+        );
+    }
+    let rows = all_comparisons(entries);
+    let _ = writeln!(md, "\n## Paper vs this run\n");
+    if rows.is_empty() {
+        let _ = writeln!(md, "No experiment has results yet.");
+    } else {
+        let _ = writeln!(md, "{} comparisons: {}.\n", rows.len(), tally(&rows));
+        let _ = writeln!(
+            md,
+            "| item | quantity | paper | this run | verdict |\n| --- | --- | --- | --- | --- |"
+        );
+        for (exp, c) in &rows {
+            let _ = writeln!(
+                md,
+                "| [{}](#{}) | {} | {} | {} | {} |",
+                exp.target(),
+                exp.name(),
+                md_cell(&c.quantity),
+                md_cell(c.paper.as_deref().unwrap_or("—")),
+                md_cell(&c.ours_text()),
+                md_cell(&c.verdict)
+            );
+        }
+    }
+    for e in entries {
+        let name = e.exp.name();
+        let _ = writeln!(
+            md,
+            "\n<a id=\"{name}\"></a>\n## {}\n",
+            md_cell(e.exp.title())
+        );
+        match &e.status {
+            Status::NotRun => {
+                let _ = writeln!(
+                    md,
+                    "Not run yet at this profile: `{}`.",
+                    command_for(e.exp, profile)
+                );
+            }
+            Status::Incomplete => {
+                let _ = writeln!(
+                    md,
+                    "Started but not completed; resume with `{}`.",
+                    command_for(e.exp, profile)
+                );
+            }
+            Status::Done(d) => {
+                let m = &d.manifest;
+                let (_, vtext) = verify_text(&d.verify);
+                let _ = writeln!(
+                    md,
+                    "Run in {} on {} thread(s){}; commit {}; {} tasks ({} from cache); {}. \
+                     Regenerate: `{}`.\n",
+                    duration_text(m.wall_time_s),
+                    m.threads,
+                    m.started_utc
+                        .map(|s| format!(", started {}", utc_text(s)))
+                        .unwrap_or_default(),
+                    commit_text(m),
+                    m.tasks_total,
+                    m.tasks_cached,
+                    vtext,
+                    command_for(e.exp, profile)
+                );
+                if let Ok(Some(r)) = &d.result {
+                    if !r.summary.is_empty() {
+                        let _ = writeln!(md, "{}\n", r.summary);
+                    }
+                }
+                for (path, _) in &d.svgs {
+                    let _ = writeln!(md, "![{path}]({name}/{path})\n");
+                }
+                match &d.result {
+                    Ok(Some(r)) => {
+                        if !r.comparisons.is_empty() {
+                            let _ = writeln!(
+                                md,
+                                "| quantity | paper | this run | verdict | note |\n\
+                                 | --- | --- | --- | --- | --- |"
+                            );
+                            for c in &r.comparisons {
+                                let _ = writeln!(
+                                    md,
+                                    "| {} | {} | {} | {} | {} |",
+                                    md_cell(&c.quantity),
+                                    md_cell(c.paper.as_deref().unwrap_or("—")),
+                                    md_cell(&c.ours_text()),
+                                    md_cell(&c.verdict),
+                                    md_cell(&c.note)
+                                );
+                            }
+                            md.push('\n');
+                        }
+                        if !r.numbers.is_empty() {
+                            let _ = writeln!(md, "| number | value |\n| --- | --- |");
+                            for (k, v) in &r.numbers {
+                                let _ =
+                                    writeln!(md, "| `{}` | {} |", md_cell(k), format_number(*v));
+                            }
+                            md.push('\n');
+                        }
+                        for n in &r.notes {
+                            let _ = writeln!(md, "- {n}");
+                        }
+                    }
+                    Ok(None) => {}
+                    Err(e) => {
+                        let _ = writeln!(md, "result.toml unreadable: {e}");
+                    }
+                }
+                let data: Vec<String> = m
+                    .files
+                    .iter()
+                    .filter(|f| !f.path.starts_with("tasks/") && !f.path.ends_with(".svg"))
+                    .map(|f| format!("[{0}]({name}/{0})", f.path))
+                    .collect();
+                let _ = writeln!(
+                    md,
+                    "\nData: {}{}[{MANIFEST_FILE}]({name}/{MANIFEST_FILE}).",
+                    data.join(", "),
+                    if data.is_empty() { "" } else { ", " }
+                );
+            }
+        }
+    }
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn utc_dates() {
+        assert_eq!(utc_text(0), "1970-01-01 00:00 UTC");
+        assert_eq!(utc_text(951_782_400), "2000-02-29 00:00 UTC");
+        assert_eq!(utc_text(1_700_000_000), "2023-11-14 22:13 UTC");
+    }
+
+    #[test]
+    fn escaping_and_classes() {
+        assert_eq!(esc("<a & \"b\">"), "&lt;a &amp; &quot;b&quot;&gt;");
+        assert_eq!(md_cell("a|b <c>"), "a\\|b &lt;c&gt;");
+        assert_eq!(verdict_class("agrees"), "ok");
+        assert_eq!(verdict_class("disagrees by +1"), "bad");
+        assert_eq!(verdict_class("n/a (no value)"), "na");
+        assert_eq!(verdict_class("unclear"), "warn");
+        assert_eq!(
+            strip_xml_prolog("<?xml version=\"1.0\"?>\n<svg/>"),
+            "<svg/>"
+        );
+        assert_eq!(duration_text(90.0), "1.5 min");
+    }
+}
