@@ -2,8 +2,9 @@
 PROFILE ?= quick
 CARGO ?= cargo
 SANDPILE = $(CARGO) run --release --quiet --
+FIGURES = fig1 fig2 fig3 fig4 fig10
 
-.PHONY: test build list report golden fig1 fig2 fig3 fig4 fig10 clean-reports
+.PHONY: all test build list report golden clean-reports $(FIGURES)
 
 build:
 	$(CARGO) build --release
@@ -13,18 +14,24 @@ test:
 	$(CARGO) test
 
 list: build
-	$(SANDPILE) list
+	$(SANDPILE) list --profile $(PROFILE)
 
-# One target per figure or table: `make fig10`, `make fig10 PROFILE=ci`.
-fig1 fig2 fig3 fig4 fig10: build
-	$(SANDPILE) run $@ --profile $(PROFILE)
+# One target per figure or table: `make fig10`, `make fig10 PROFILE=ci`. Experiments whose
+# outputs another reads (fig3 reads fig4) are run first if missing or stale.
+$(FIGURES): build
+	$(SANDPILE) run $@ --profile $(PROFILE) --with-deps
 
-# Regenerate reports/$(PROFILE)/index.html and index.md from every experiment's outputs,
-# running the experiments whose outputs are missing.
-report: build
-	$(SANDPILE) report --profile $(PROFILE) --run-missing
+# Every experiment (cached tasks are reused, so finished ones cost only their reduction), then
+# reports/$(PROFILE)/index.html and index.md.
+all report: build
+	@for f in $(FIGURES); do $(SANDPILE) run $$f --profile $(PROFILE) --with-deps || exit 1; done
+	$(SANDPILE) report --profile $(PROFILE)
 
-# Refresh the golden snapshots (ci profiles) through insta; review with `cargo insta review`.
+# Refresh the golden snapshots (ci profiles): writes golden/*.snap.new, reviewed with
+# `cargo insta review` (cargo install cargo-insta), or accepted wholesale with INSTA_UPDATE=always.
 golden:
-	INSTA_UPDATE=always $(CARGO) test --test golden || true
-	@echo "review the changes with: cargo insta review (or git diff golden/)"
+	-$(CARGO) test --test golden
+	@echo "review: cargo insta review   (or accept all: INSTA_UPDATE=always cargo test --test golden)"
+
+clean-reports:
+	rm -rf reports/ci reports/paper

@@ -45,9 +45,11 @@ pub fn pile_key(cfg: &SceneConfig) -> String {
 pub fn prepared_scene_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<Scene<D2>, DemError> {
     cfg.validate()?;
     let path = cache_dir.join(format!("{}.json", pile_key(cfg)));
-    let mut scene = if path.exists() {
-        let text = std::fs::read_to_string(&path).map_err(|e| DemError::io(&path, e))?;
-        SceneState::<D2>::from_json(&text, &path)?.restore()
+    // A freshly built pile is saved and then continued from its saved state, like a cached one:
+    // both paths then run the same code from the same bits (continuing the in-memory scene would
+    // differ in the last bits, through the forces re-evaluated on loading, and diverge).
+    let text = if path.exists() {
+        std::fs::read_to_string(&path).map_err(|e| DemError::io(&path, e))?
     } else {
         let scene = build_scene_2d(cfg)?;
         let text = SceneState::capture(&scene, cfg).to_json();
@@ -55,8 +57,9 @@ pub fn prepared_scene_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<Scene<D2
             path: path.clone(),
             message: e.to_string(),
         })?;
-        scene
+        text
     };
+    let mut scene = SceneState::<D2>::from_json(&text, &path)?.restore();
     scene.feeder = Scene::<D2>::feeder_from(cfg, scene.world.t);
     Ok(scene)
 }
@@ -69,6 +72,8 @@ pub struct RunOutput {
     pub ke_map: Option<Table>,
     /// Summary numbers.
     pub summary: RunSummary,
+    /// The grains at the end of the run.
+    pub grains: crate::dem::grain::Grains<D2>,
 }
 
 /// Summary of a run.
@@ -158,5 +163,6 @@ pub fn run_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput, DemError
         series,
         ke_map,
         summary,
+        grains: scene.world.grains,
     })
 }

@@ -200,3 +200,17 @@ fn same_seed_same_bits_other_seed_differs() {
     assert_eq!(a, run(11));
     assert_ne!(a, run(12));
 }
+
+/// A run that prepares its pile and a run that loads the same pile from the cache give
+/// bit-identical series (both continue from the saved state).
+#[test]
+fn cached_pile_continues_bit_identically() {
+    let dir = std::env::temp_dir().join(format!("sandpile-pilecache-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let cfg = SceneConfig::from_toml("width = 12\nduration = 20\nwarmup = 5\n", Path::new("test"))
+        .unwrap();
+    let fresh = sandpile::simulate::run_2d(&cfg, &dir).unwrap();
+    let cached = sandpile::simulate::run_2d(&cfg, &dir).unwrap();
+    assert!(fresh.series.bit_eq(&cached.series));
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -2,9 +2,23 @@
 //! `experiments/<name>.toml`, composes the engine and the analysis, and writes its data, plots and
 //! result through the framework ([`crate::experiment`]). None owns any physics.
 
+pub mod common;
+pub mod fig01_snapshots;
+pub mod fig02_parameters;
+pub mod fig03_apex_series;
+pub mod fig04_spectra;
+pub mod fig10_random_feed;
+
 use crate::experiment::Registry;
 
 /// Every experiment, in the paper's order.
 pub fn registry() -> Registry {
-    Registry::new(vec![]).expect("experiment names are unique")
+    Registry::new(vec![
+        &fig01_snapshots::Fig01,
+        &fig02_parameters::Fig02,
+        &fig03_apex_series::Fig03,
+        &fig04_spectra::Fig04,
+        &fig10_random_feed::Fig10,
+    ])
+    .expect("experiment names are unique")
 }

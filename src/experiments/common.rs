@@ -1,0 +1,146 @@
+//! Pieces the figure modules share: a 2D pile run as a task (config in, raw series out), and the
+//! spectrum-and-fit reduction of several replicas with its plot curve. Composition only; the
+//! physics is in [`crate::dem`], the statistics in [`crate::analysis`].
+
+use crate::analysis::{self, fit_power_law, log_bin, FitWindow, SpectrumPlan};
+use crate::dem::config::{FeedPoint, PileConfig, Release, SceneConfig};
+use crate::experiment::{plot, ExperimentError, Table};
+use crate::simulate::{pile_cache_dir, run_2d, RunOutput};
+use serde::{Deserialize, Serialize};
+
+/// The settings of one 2D pile run, as experiments' profiles give them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PileRun {
+    /// Table width w [d].
+    pub width: f64,
+    /// Release height H above the surface below the feed point [d].
+    pub release_height: f64,
+    /// Feed interval T [sqrt(d/g)].
+    pub feed_interval: f64,
+    /// Feed point rule.
+    pub feed: FeedPoint,
+    /// Feeding before sampling [sqrt(d/g)].
+    pub warmup: f64,
+    /// Sampled time [sqrt(d/g)].
+    pub duration: f64,
+    /// Sample interval [sqrt(d/g)].
+    pub sample_dt: f64,
+    /// Time step [sqrt(d/g)]; None: the default.
+    pub dt: Option<f64>,
+}
+
+impl PileRun {
+    /// The scene config of this run with `seed`.
+    pub fn config(&self, seed: u64) -> Result<SceneConfig, ExperimentError> {
+        let cfg = SceneConfig {
+            dim: 2,
+            width: self.width,
+            release_height: self.release_height,
+            feed_interval: self.feed_interval,
+            release: Release::AboveSurface,
+            feed: self.feed,
+            warmup: self.warmup,
+            duration: self.duration,
+            sample_dt: self.sample_dt,
+            seed,
+            dt: self.dt,
+            contact: None,
+            pile: PileConfig::default(),
+            ke_bin_width: 0.0,
+        };
+        cfg.validate()
+            .map_err(|e| ExperimentError::wrap("scene config", e))?;
+        Ok(cfg)
+    }
+
+    /// Runs the pile with `seed` and returns its observables (`t, x_top, y_top, k_l, k_r, n_l,
+    /// n_r, n_grains`), the raw data a task caches.
+    pub fn observables(&self, seed: u64) -> Result<Table, ExperimentError> {
+        Ok(self.run(seed)?.series)
+    }
+
+    /// Runs the pile with `seed`: series, summary and final grains.
+    pub fn run(&self, seed: u64) -> Result<RunOutput, ExperimentError> {
+        let cfg = self.config(seed)?;
+        run_2d(&cfg, &pile_cache_dir()).map_err(|e| ExperimentError::wrap("pile run", e))
+    }
+
+    /// Samples per series.
+    pub fn n_samples(&self) -> usize {
+        (self.duration / self.sample_dt).round() as usize
+    }
+}
+
+/// K(t) (eq. 6: +1 when k_l < k_r, else -1) of an observables table.
+pub fn k_of(table: &Table) -> Result<Vec<f64>, ExperimentError> {
+    let k_l = table.values("k_l")?;
+    let k_r = table.values("k_r")?;
+    analysis::modes::k_series(k_l, k_r).map_err(|e| ExperimentError::wrap("K series", e))
+}
+
+/// A replica-averaged spectrum with its fit.
+pub struct FittedSpectrum {
+    /// The averaged spectrum.
+    pub spectrum: analysis::Spectrum,
+    /// Its power-law fit over the window.
+    pub fit: analysis::PowerLawFit,
+    /// Log-binned for plotting (20 bins per decade).
+    pub binned: analysis::LogBinnedSpectrum,
+}
+
+impl FittedSpectrum {
+    /// Averages the spectra of `series` (one per replica, equal lengths, sample interval `dt`)
+    /// and fits a power law over `window` = [f_lo, f_hi].
+    pub fn of(series: &[Vec<f64>], dt: f64, window: [f64; 2]) -> Result<Self, ExperimentError> {
+        let wrap = |e| ExperimentError::wrap("spectrum", e);
+        let n = series.first().map_or(0, Vec::len);
+        let mut plan = SpectrumPlan::new(n, dt).map_err(wrap)?;
+        let spectrum = plan.mean_spectrum(series).map_err(wrap)?;
+        let window = FitWindow::new(window[0], window[1]).map_err(wrap)?;
+        let fit = fit_power_law(&spectrum, window).map_err(wrap)?;
+        let binned = log_bin(&spectrum, 20).map_err(wrap)?;
+        Ok(FittedSpectrum {
+            spectrum,
+            fit,
+            binned,
+        })
+    }
+
+    /// The plot curve: the log-binned spectrum with the fit line, labelled `label`.
+    pub fn curve(&self, label: &str, shift: Option<f64>) -> plot::SpectrumCurve {
+        plot::SpectrumCurve {
+            label: label.to_string(),
+            f: self.binned.f.clone(),
+            s: self.binned.s.clone(),
+            fit: Some(plot::PowerLawFit {
+                alpha: self.fit.alpha,
+                alpha_err: Some(self.fit.alpha_stderr),
+                intercept: self.fit.intercept,
+                f_lo: self.fit.f_lo,
+                f_hi: self.fit.f_hi,
+            }),
+            shift,
+        }
+    }
+
+    /// A dashed reference slope through the fit's value at the window's geometric centre.
+    pub fn reference(&self, label: &str, slope: f64) -> plot::ReferenceSlope {
+        let f_anchor = (self.fit.f_lo * self.fit.f_hi).sqrt();
+        plot::ReferenceSlope {
+            label: label.to_string(),
+            slope,
+            f_anchor,
+            s_anchor: self.fit.predict(f_anchor) * 3.0,
+            f_lo: self.fit.f_lo,
+            f_hi: self.fit.f_hi,
+        }
+    }
+
+    /// The raw averaged spectrum as a table (`f`, `S`), `unit` being S's unit.
+    pub fn table(&self, unit: &str) -> Table {
+        Table::new()
+            .with("f", "1/sqrt(d/g)", self.spectrum.f.clone())
+            .with("S", unit, self.spectrum.s.clone())
+    }
+}
