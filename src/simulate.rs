@@ -11,7 +11,7 @@ use crate::dem::scene::{build_scene_2d, Scene};
 use crate::dem::state::SceneState;
 use crate::experiment::atomic::write_atomic;
 use crate::experiment::Table;
-use crate::observe::{ke_bins, sample, OBSERVABLE_COLUMNS};
+use crate::observe::{ke_bins, sample, slope_angles, OBSERVABLE_COLUMNS};
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
@@ -97,6 +97,10 @@ pub struct RunSummary {
     pub wall_time_s: f64,
     /// particle_steps / wall_time_s.
     pub particle_steps_per_s: f64,
+    /// Slope angle of the left flank at the end [degrees] (see [`crate::observe::slope_angles`]).
+    pub slope_left_deg: f64,
+    /// Slope angle of the right flank at the end [degrees].
+    pub slope_right_deg: f64,
 }
 
 /// Runs a 2D scene from `cfg`: prepares (or loads) the pile, feeds for `warmup`, then samples every
@@ -148,6 +152,7 @@ pub fn run_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput, DemError
         map
     });
     let wall = start.elapsed().as_secs_f64();
+    let (slope_left_deg, slope_right_deg) = slope_angles(&scene.world.grains, cfg.width);
     let summary = RunSummary {
         grains: scene.mobile_count(),
         fed: scene.stats.fed,
@@ -158,6 +163,8 @@ pub fn run_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput, DemError
         particle_steps,
         wall_time_s: wall,
         particle_steps_per_s: particle_steps / wall.max(1e-9),
+        slope_left_deg,
+        slope_right_deg,
     };
     Ok(RunOutput {
         series,

@@ -123,3 +123,37 @@ fn simulate_writes_series() {
     assert_eq!(lines.count(), 10);
     assert!(out.join("ke_map.csv").exists());
 }
+
+/// `sandpile verify` passes on an experiment's output and fails (exit 3, naming the file) after
+/// one byte of its raw data is changed.
+#[test]
+fn verify_detects_a_changed_byte() {
+    let dir = temp_dir("verify");
+    let out = dir.join("fig10");
+    let (ok, _, stderr) = sandpile(&[
+        "run",
+        "fig10",
+        "--profile",
+        "ci",
+        "--out",
+        out.to_str().unwrap(),
+        "--no-progress",
+    ]);
+    assert!(ok, "{stderr}");
+    let (ok, stdout, _) = sandpile(&["verify", out.to_str().unwrap()]);
+    assert!(ok, "{stdout}");
+    let task = out.join("tasks").join("whole__T=2__rep=0.csv");
+    let mut bytes = std::fs::read(&task).unwrap();
+    let k = bytes.len() / 2;
+    bytes[k] = if bytes[k] == b'1' { b'2' } else { b'1' };
+    std::fs::write(&task, bytes).unwrap();
+    let out_cmd = Command::new(env!("CARGO_BIN_EXE_sandpile"))
+        .args(["verify", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out_cmd.status.code(), Some(3));
+    let text = String::from_utf8_lossy(&out_cmd.stdout).into_owned()
+        + &String::from_utf8_lossy(&out_cmd.stderr);
+    assert!(text.contains("whole__T=2__rep=0.csv"), "{text}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

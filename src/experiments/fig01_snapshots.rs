@@ -4,10 +4,12 @@
 
 use super::common::PileRun;
 use crate::dem::config::FeedPoint;
-use crate::dem::Linear;
+use crate::dem::grain::Grains;
+use crate::dem::{Linear, Vec2, D2};
 use crate::experiment::{
     plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table, Task,
 };
+use crate::observe::slope_angles;
 use serde::Deserialize;
 
 /// The experiment.
@@ -36,6 +38,11 @@ impl Experiment for Fig01 {
     }
     fn title(&self) -> &'static str {
         "Fig. 1: snapshot of the 2D pile (w = 80), coloured by speed"
+    }
+
+    /// 2: the task table gained the `touching` column.
+    fn cache_version(&self) -> u32 {
+        2
     }
 
     fn run(&self, ctx: &mut RunContext) -> Result<(), ExperimentError> {
@@ -69,6 +76,14 @@ impl Experiment for Fig01 {
                         (0..n)
                             .map(|i| if g.is_fixed(i) { 1.0 } else { 0.0 })
                             .collect(),
+                    )
+                    .with(
+                        "touching",
+                        "1",
+                        g.n_contacts
+                            .iter()
+                            .map(|&c| if c > 0 { 1.0 } else { 0.0 })
+                            .collect(),
                     ),
             )
         })?;
@@ -84,7 +99,7 @@ impl Experiment for Fig01 {
         let speed: Vec<f64> = vx
             .iter()
             .zip(vy)
-            .map(|(a, b)| crate::dem::Vec2::new(*a, *b).norm())
+            .map(|(a, b)| Vec2::new(*a, *b).norm())
             .collect();
         let svg = plot::grains_svg(&plot::GrainsPlot {
             title: format!(
@@ -122,6 +137,19 @@ impl Experiment for Fig01 {
             ));
         }
         ctx.write_text("pile_2d.xyz", &xyz)?;
+        // The slope angles of the pictured pile, from the same grains.
+        let touching = t.values("touching")?;
+        let mut grains = Grains::<D2>::default();
+        for i in 0..x.len() {
+            let k = grains.push(
+                Vec2::new(x[i], y[i]),
+                Vec2::new(vx[i], vy[i]),
+                d[i],
+                fixed[i] > 0.5,
+            );
+            grains.n_contacts[k] = touching[i] as u32;
+        }
+        let (left, right) = slope_angles(&grains, p.width);
         let mobile = fixed.iter().filter(|f| **f < 0.5).count();
         let moving = speed
             .iter()
@@ -138,7 +166,19 @@ impl Experiment for Fig01 {
             "1",
             moving as f64 / mobile as f64,
         ));
+        doc.compare(
+            Comparison::info("slope angle, left flank", "degrees", left).with_note(
+                "least-squares line through the surface over 20%..80% of the half width",
+            ),
+        );
+        doc.compare(Comparison::info(
+            "slope angle, right flank",
+            "degrees",
+            right,
+        ));
         doc.number("grains", mobile as f64);
+        doc.number("slope_left_deg", left);
+        doc.number("slope_right_deg", right);
         ctx.write_result(&doc)?;
         Ok(())
     }

@@ -116,3 +116,54 @@ pub fn ke_bins<D: Dim>(grains: &Grains<D>, bin: f64, n_bins: usize, out: &mut Ve
         }
     }
 }
+
+/// The pile's surface: for each x bin of width `bin` over the table [-w/2, w/2), the top
+/// (centre height + radius) of the highest mobile grain touching another grain in it; bins
+/// without one are left out. Returns (bin centre, top) pairs [d].
+pub fn surface_profile<D: Dim>(grains: &Grains<D>, width: f64, bin: f64) -> Vec<(f64, f64)> {
+    let n = (width / bin).ceil() as usize;
+    let lo = -0.5 * width;
+    let mut top = vec![f64::NEG_INFINITY; n];
+    for i in 0..grains.len() {
+        if grains.is_fixed(i) || grains.n_contacts[i] == 0 {
+            continue;
+        }
+        let k = ((D::x(grains.x[i]) - lo) / bin).floor();
+        if k >= 0.0 && (k as usize) < n {
+            let h = D::height(grains.x[i]) + grains.r[i];
+            top[k as usize] = top[k as usize].max(h);
+        }
+    }
+    top.iter()
+        .enumerate()
+        .filter(|(_, t)| t.is_finite())
+        .map(|(k, &t)| (lo + (k as f64 + 0.5) * bin, t))
+        .collect()
+}
+
+/// The slope angles [degrees] of the left and right flanks: least-squares lines through the
+/// surface profile (bins of 1 d) over 20% to 80% of each half width, away from the rounded apex
+/// and the table's edges. NaN for a flank with fewer than 3 bins.
+pub fn slope_angles<D: Dim>(grains: &Grains<D>, width: f64) -> (f64, f64) {
+    let profile = surface_profile(grains, width, 1.0);
+    let half = 0.5 * width;
+    let angle = |sign: f64| {
+        let pts: Vec<(f64, f64)> = profile
+            .iter()
+            .filter(|(x, _)| sign * x >= 0.2 * half && sign * x <= 0.8 * half)
+            .map(|&(x, h)| (sign * x, h))
+            .collect();
+        if pts.len() < 3 {
+            return f64::NAN;
+        }
+        let n = pts.len() as f64;
+        let (mx, my) = (
+            pts.iter().map(|p| p.0).sum::<f64>() / n,
+            pts.iter().map(|p| p.1).sum::<f64>() / n,
+        );
+        let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+        let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+        (-sxy / sxx).atan().to_degrees()
+    };
+    (angle(-1.0), angle(1.0))
+}
