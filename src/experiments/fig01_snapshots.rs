@@ -158,12 +158,11 @@ impl Experiment for Fig01 {
             .count();
         let mut doc = ResultDoc::new();
         doc.compare(
-            Comparison::info("grains on the 2D pile", "1", mobile as f64)
-                .with_paper_text("picture"),
+            Comparison::info("grains on the 2D pile", "", mobile as f64).with_paper_text("picture"),
         );
         doc.compare(Comparison::info(
             "fraction of grains moving faster than 0.01",
-            "1",
+            "",
             moving as f64 / mobile as f64,
         ));
         doc.compare(

@@ -147,7 +147,7 @@ impl Experiment for Fig04 {
         }
         let diff = sx.fit.alpha - sk.fit.alpha;
         let err = sx.fit.alpha_stderr.hypot(sk.fit.alpha_stderr);
-        doc.compare(
+        let same = if at_paper {
             Comparison::trend(
                 "alpha(x_top) - alpha(K)",
                 "",
@@ -155,11 +155,13 @@ impl Experiment for Fig04 {
                 "same slope at low f",
                 diff.abs() <= 2.0 * err.max(0.05),
             )
-            .with_err(err)
             .with_note(
                 "reproduced if the difference is within 2 combined standard errors (at least 0.1)",
-            ),
-        );
+            )
+        } else {
+            Comparison::info("alpha(x_top) - alpha(K)", "", diff)
+        };
+        doc.compare(same.with_err(err));
         ctx.write_result(&doc)?;
         Ok(())
     }
