@@ -144,3 +144,53 @@ impl FittedSpectrum {
             .with("S", unit, self.spectrum.s.clone())
     }
 }
+
+/// Mean and standard error of the mean (sample std / sqrt(n); 0 for a single value) of `v`.
+pub fn mean_sem(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    if v.len() < 2 {
+        return (mean, 0.0);
+    }
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+/// Whether `v` is strictly increasing.
+pub fn increasing(v: &[f64]) -> bool {
+    v.windows(2).all(|w| w[1] > w[0])
+}
+
+/// Pile runs at H, T over several table widths, `replicas` each: the tasks of Fig. 13 and T_a.
+/// Returns per width its replica tables, in `widths` order.
+#[allow(clippy::too_many_arguments)]
+pub fn width_sweep(
+    ctx: &mut crate::experiment::RunContext,
+    widths: &[f64],
+    release_height: f64,
+    feed_interval: f64,
+    replicas: u64,
+    warmup: f64,
+    duration: f64,
+    sample_dt: f64,
+) -> Result<Vec<Vec<Table>>, ExperimentError> {
+    let mut tasks = Vec::new();
+    for &w in widths {
+        let run = PileRun {
+            width: w,
+            release_height,
+            feed_interval,
+            feed: FeedPoint::Point { x: 0.0 },
+            warmup,
+            duration,
+            sample_dt,
+            dt: None,
+        };
+        run.config(0)?;
+        for r in 0..replicas {
+            tasks.push(crate::experiment::Task::with_data(format!("w={w}"), r, run.clone()));
+        }
+    }
+    let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed))?;
+    Ok(tables.chunks(replicas as usize).map(<[Table]>::to_vec).collect())
+}

@@ -8,6 +8,8 @@ pub mod fig02_parameters;
 pub mod fig03_apex_series;
 pub mod fig04_spectra;
 pub mod fig10_random_feed;
+pub mod fig13_fluctuation;
+pub mod lifetime;
 
 use crate::experiment::Registry;
 
@@ -19,6 +21,8 @@ pub fn registry() -> Registry {
         &fig03_apex_series::Fig03,
         &fig04_spectra::Fig04,
         &fig10_random_feed::Fig10,
+        &fig13_fluctuation::Fig13,
+        &lifetime::Lifetime,
     ])
     .expect("experiment names are unique")
 }
