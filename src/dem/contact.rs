@@ -130,7 +130,9 @@ pub fn tangential_force_2d(
 
 /// The tangent basis (t_1, t_2) of SPEC.md for a unit normal n = (sin a cos b, sin a sin b, cos a):
 /// t_1 = (cos a cos b, cos a sin b, -sin a), t_2 = (-sin b, cos b, 0), computed without angles.
-/// At the poles (n = +-e_z, where b is undefined) b = 0 is used.
+/// At the poles (n = +-e_z, where b is undefined) b = 0 is used. The basis is only a way of
+/// *reading* Psi ([`psi_components`]): near the poles it spins about n as fast as b turns, so the
+/// engine does not store Psi as components in it (see [`tangential_force_3d`]).
 #[inline(always)]
 pub fn tangent_basis(n: Vec3) -> (Vec3, Vec3) {
     let s = (n.x * n.x + n.y * n.y).sqrt(); // sin a
@@ -143,27 +145,100 @@ pub fn tangent_basis(n: Vec3) -> (Vec3, Vec3) {
     (Vec3::new(ca * cb, ca * sb, -s), Vec3::new(-sb, cb, 0.0))
 }
 
-/// The 3D tangential rule (eq. 4, 5): Psi [d] stored as its components along (t_1, t_2), which
-/// follow n, accumulated by the slip velocity `v_t` (tangential part, [sqrt(g d)]) even while the
-/// contact slides; force `F~_t = -k_t Psi - eta_t v_t`, capped at `mu |F_n|` along F~_t.
-/// Returns the tangential force on i [m g].
+/// The paper's representation of a 3D tangential displacement: its components (Psi . t_1,
+/// Psi . t_2) in the basis of [`tangent_basis`] at the normal `n` [d].
+#[inline]
+pub fn psi_components(psi: Vec3, n: Vec3) -> [f64; 2] {
+    let (t1, t2) = tangent_basis(n);
+    [psi.dot(t1), psi.dot(t2)]
+}
+
+/// Carries a tangential displacement `psi` (tangent to the contact plane of the previous step) to
+/// the current contact plane of unit normal `n`, as the contact rotates rigidly: first about n by
+/// the angle `twist` [rad] (the two grains' mean spin about n times dt), then onto the new plane by
+/// removing the normal part and restoring the length (LAMMPS's `rotate_rescale_vec`, Luding 2008
+/// eq. 17). Length is kept exactly; the direction is right to O(dn^2) per step, dn the normal's
+/// rotation in the step (measured: 1e-4 to 2.5e-4 rad after a full orbit at 3.5e4 steps per orbit,
+/// see `tests/physics_3d.rs`).
+#[inline(always)]
+pub fn transport_psi(psi: Vec3, n: Vec3, twist: f64) -> Vec3 {
+    let len2 = psi.norm2();
+    if len2 == 0.0 {
+        return psi;
+    }
+    let turned = psi + n.cross(psi) * twist;
+    let proj = turned - n * turned.dot(n);
+    let p2 = proj.norm2();
+    if p2 == 0.0 {
+        // Psi along the new normal: the contact turned by a right angle in one step; no direction
+        // in the new plane is preferred, so the history is dropped.
+        return Vec3::default();
+    }
+    proj * (len2 / p2).sqrt()
+}
+
+/// The 3D tangential rule (eq. 4, 5 with eta_t > 0), as implemented: Psi [d] is stored as a vector
+/// in the contact plane (its (t_1, t_2) components are [`psi_components`]); `v_t` is the slip
+/// velocity's tangential part [sqrt(g d)], `spin_sum` the sum of the two bodies' angular velocities
+/// [sqrt(g/d)] (the wall's is zero), `f_n_abs = |F_n|` [m g]. Returns the tangential force on i
+/// [m g]. Each step:
+///
+/// 1. *Transport* ([`transport_psi`]): Psi is turned with the contact, about n by the mean spin
+///    `spin_sum . n / 2` and onto the current tangent plane, keeping its length.
+/// 2. *Accumulate*: `Psi += v_t dt`, whether the contact sticks or slides (the paper's 3D rule;
+///    in 2D the increment is dropped while sliding).
+/// 3. *Cap the spring*: if `k_t |Psi| > mu |F_n|`, Psi is scaled back to `|Psi| = mu |F_n| / k_t`
+///    along itself: the spring never holds more than friction can transmit.
+/// 4. *Force*: `F~_t = -k_t Psi - eta_t v_t`; `F_t = F~_t` if `|F~_t| <= mu |F_n|`, else
+///    `mu |F_n| F~_t / |F~_t|` (eq. 5).
+///
+/// Why this reading of "Psi accumulates while sliding". Taken literally (no cap), Psi grows
+/// without bound during a slide; the force stays capped, so nothing shows until the slip reverses:
+/// then `-k_t Psi` points along the new slip and the capped force pushes the grain along its slip,
+/// adding energy, and a sphere rolling after a slide keeps a huge spring that spoils the 5/7
+/// result. With the cap of step 3, Psi still takes every increment (its direction follows the slip,
+/// unlike the frozen 2D rule) but its length saturates at the Coulomb bound. Energy: with
+/// `P = k_t |Psi| <= mu |F_n| = b`, `V = eta_t |v_t|` and `c` the cosine between Psi and v_t, the
+/// rate of change of kinetic plus spring energy while sliding is
+/// `|v_t| (P c - s (P c + V))`, `s = b / |F~_t| < 1`, which is <= 0 because
+/// `|F~_t| <= P + V`; while sticking it is `-eta_t |v_t|^2`. LAMMPS's `linear_history` caps the
+/// force instead and stores Psi = -(F_t + eta_t v_t) / k_t, the elastic part of the capped force:
+/// with eta_t = 72 that spring grows with eta_t |v_t| and points against the friction, and when
+/// the slip stops it pushes the grain along its old slip (energy gain), so it is not used here.
+///
+/// Why a vector and not two components. Components in the (t_1, t_2) basis are carried with the
+/// basis, which follows n; away from the poles that is a rigid rotation with the pair, but the
+/// basis is singular at n = +-e_z (b = atan2(n_y, n_x) undefined) and spins about n at the rate
+/// b' cos a, which diverges as n passes near the pole: a contact whose normal passes within
+/// 0.01 rad of e_z has its stored Psi turned by 3.12 rad (through the pole: pi) as it passes
+/// (measured in `tests/physics_3d.rs`). No smooth tangent basis exists on the whole sphere (hairy ball), so
+/// two components cannot be stored without also storing n; the vector is the smaller correct
+/// record (the same information, since Psi is tangent) and is transported as in step 1.
 #[inline(always)]
 pub fn tangential_force_3d(
     p: &ContactParams,
-    psi: &mut [f64; 2],
+    psi: &mut Vec3,
     n: Vec3,
     v_t: Vec3,
+    spin_sum: Vec3,
     dt: f64,
     f_n_abs: f64,
 ) -> Vec3 {
-    let (t1, t2) = tangent_basis(n);
-    psi[0] += v_t.dot(t1) * dt;
-    psi[1] += v_t.dot(t2) * dt;
-    let spring = (t1 * psi[0] + t2 * psi[1]) * (-p.k_t);
-    let trial = spring - v_t * p.eta_t;
+    let mut s = transport_psi(*psi, n, 0.5 * spin_sum.dot(n) * dt);
+    s += v_t * dt;
     let bound = p.mu * f_n_abs;
+    let spring = p.k_t * s.norm();
+    if spring > bound {
+        s = if bound > 0.0 {
+            s * (bound / spring)
+        } else {
+            Vec3::default()
+        };
+    }
+    *psi = s;
+    let trial = s * (-p.k_t) - v_t * p.eta_t;
     let mag = trial.norm();
-    if mag <= bound || mag == 0.0 {
+    if mag <= bound {
         trial
     } else {
         trial * (bound / mag)
@@ -309,5 +384,61 @@ mod tests {
         let f = tangential_force_2d(&p, &mut psi, 1.0, 1e-4, 5.0);
         assert_eq!(f, -2.5);
         assert!((psi - 2.5 / 2000.0).abs() < 1e-15);
+    }
+
+    /// 3D rule under a prescribed slip that reverses (v_t = 0.005 (cos 2t, 0.4 sin 3t, 0), |F_n| = 1,
+    /// so the contact alternates between sticking and sliding): the work done by friction on the
+    /// grain plus the change of spring energy never exceeds 0 (friction never adds energy), and
+    /// whenever the contact slides the force opposes the slip (F_t . v_t < 0, proved in the doc of
+    /// [`tangential_force_3d`]). The literal rule (Psi accumulated without the cap) is shown to
+    /// push along the slip while sliding after a reversal.
+    #[test]
+    fn tangential_3d_never_adds_energy_and_literal_rule_does() {
+        let p = ContactParams::PAPER_3D;
+        let n = Vec3::new(0.0, 0.0, 1.0);
+        let (dt, f_n) = (1e-4, 1.0);
+        let bound = p.mu * f_n;
+        let mut psi = Vec3::default();
+        let mut literal = Vec3::default();
+        let mut budget = 0.0;
+        let (mut slid, mut literal_pushes) = (0, 0);
+        for k in 0..100_000 {
+            let t = k as f64 * dt;
+            let v = Vec3::new((2.0 * t).cos(), 0.4 * (3.0 * t).sin(), 0.0) * 0.005;
+            let e_before = 0.5 * p.k_t * psi.norm2();
+            let f = tangential_force_3d(&p, &mut psi, n, v, Vec3::default(), dt, f_n);
+            budget += f.dot(v) * dt + 0.5 * p.k_t * psi.norm2() - e_before;
+            assert!(budget <= 1e-15, "energy gained at t={t}: {budget:e}");
+            assert!(p.k_t * psi.norm() <= bound * (1.0 + 1e-12));
+            if (psi * (-p.k_t) - v * p.eta_t).norm() > bound {
+                slid += 1;
+                assert!(f.dot(v) < 0.0, "sliding friction along the slip at t={t}");
+            }
+            literal += v * dt;
+            let trial = literal * (-p.k_t) - v * p.eta_t;
+            if trial.norm() > bound {
+                let fl = trial * (bound / trial.norm());
+                if fl.dot(v) > 0.0 {
+                    literal_pushes += 1;
+                }
+            }
+        }
+        assert!(slid > 1000, "the profile should slide: {slid}");
+        assert!(
+            literal_pushes > 1000,
+            "literal rule pushed {literal_pushes} steps"
+        );
+    }
+
+    /// Transport keeps the length, makes Psi tangent to the new normal, and turns it by the twist.
+    #[test]
+    fn transport_keeps_length_and_turns_by_twist() {
+        let psi = Vec3::new(1e-4, 0.0, 0.0);
+        let n = Vec3::new(0.0, 0.01f64.sin(), 0.01f64.cos());
+        let out = transport_psi(psi, Vec3::new(0.0, 0.0, 1.0), 1e-3);
+        assert!((out.norm() - 1e-4).abs() < 1e-18 && (out.y / out.x - 1e-3).abs() < 1e-9);
+        let tilted = transport_psi(Vec3::new(0.0, 1e-4, 0.0), n, 0.0);
+        assert!(tilted.dot(n).abs() < 1e-20 && (tilted.norm() - 1e-4).abs() < 1e-18);
+        assert_eq!(transport_psi(Vec3::default(), n, 0.3), Vec3::default());
     }
 }

@@ -2,8 +2,10 @@
 //!
 //! The engine is generic over a [`Dim`]: positions and velocities are `D::Vector`, spins and
 //! torques are `D::AngVector` (a scalar about the z axis in 2D, a vector in 3D), and the tangential
-//! spring of a contact is stored as `D::Tangent` (its single component along the tangent in 2D; two
-//! components in the paper's (t_1, t_2) basis in 3D). Everything else in `dem/` is written once for
+//! spring of a contact is stored as `D::Tangent` (its single component along the tangent in 2D; in
+//! 3D a vector in the contact plane, transported with the contact, whose components in the paper's
+//! (t_1, t_2) basis are [`crate::dem::contact::psi_components`]; see
+//! [`crate::dem::contact::tangential_force_3d`] for why not the two components themselves). Everything else in `dem/` is written once for
 //! both dimensions, as in dimforge/parry's `math` module, but chosen by a type parameter instead of
 //! a cargo feature because one binary runs both the 2D and the 3D scenes.
 //!
@@ -167,11 +169,15 @@ pub trait Dim: Copy + Clone + Debug + Default + Send + Sync + 'static {
     fn paper_params() -> ContactParams;
     /// This dimension's tangential rule (see [`crate::dem::contact`]): updates `psi` from the slip
     /// velocity's tangential part `v_t` over `dt` and returns the tangential force on grain i.
+    /// `spin_sum` is the sum of the two bodies' angular velocities (a wall's is zero): the 3D rule
+    /// turns Psi with their mean spin about n; the 2D rule ignores it (no spin about n in 2D).
+    #[allow(clippy::too_many_arguments)]
     fn tangential(
         p: &ContactParams,
         psi: &mut Self::Tangent,
         n: Self::Vector,
         v_t: Self::Vector,
+        spin_sum: Self::AngVector,
         dt: f64,
         f_n_abs: f64,
     ) -> Self::Vector;
@@ -228,6 +234,7 @@ impl Dim for D2 {
         psi: &mut f64,
         n: Vec2,
         v_t: Vec2,
+        _spin_sum: f64,
         dt: f64,
         f_n_abs: f64,
     ) -> Vec2 {
@@ -245,8 +252,9 @@ impl Dim for D3 {
     const NAME: &'static str = "3d";
     type Vector = Vec3;
     type AngVector = Vec3;
-    /// Psi's components along (t_1, t_2), the basis of SPEC.md that follows n.
-    type Tangent = [f64; 2];
+    /// Psi as a vector in the contact plane [d]; its (t_1, t_2) components (the paper's record)
+    /// are [`crate::dem::contact::psi_components`].
+    type Tangent = Vec3;
 
     #[inline(always)]
     fn get(v: Vec3, k: usize) -> f64 {
@@ -277,17 +285,18 @@ impl Dim for D3 {
     #[inline(always)]
     fn tangential(
         p: &ContactParams,
-        psi: &mut [f64; 2],
+        psi: &mut Vec3,
         n: Vec3,
         v_t: Vec3,
+        spin_sum: Vec3,
         dt: f64,
         f_n_abs: f64,
     ) -> Vec3 {
-        tangential_force_3d(p, psi, n, v_t, dt, f_n_abs)
+        tangential_force_3d(p, psi, n, v_t, spin_sum, dt, f_n_abs)
     }
     #[inline(always)]
-    fn tangent_norm2(psi: [f64; 2]) -> f64 {
-        psi[0] * psi[0] + psi[1] * psi[1]
+    fn tangent_norm2(psi: Vec3) -> f64 {
+        psi.norm2()
     }
 }
 

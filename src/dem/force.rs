@@ -74,14 +74,16 @@ struct ContactOut<D: Dim> {
 
 /// One contact between i and j (j may be a wall: zero velocity, infinite mass). `n` is the unit
 /// normal from i to j, `overlap` > 0, `v_rel` the slip velocity of i's contact point relative to
-/// j's (both computed by the caller).
+/// j's, `spin_sum` the sum of the two spins (all computed by the caller).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn contact<D: Dim>(
     p: &ContactParams,
     dt: f64,
     n: D::Vector,
     overlap: f64,
     v_rel: D::Vector,
+    spin_sum: D::AngVector,
     state: &mut PairState<D>,
 ) -> ContactOut<D> {
     let v_n = v_rel.dot(n);
@@ -92,7 +94,7 @@ fn contact<D: Dim>(
         state.touching = true;
     }
     let f_n = normal_force(p, overlap, v_n);
-    let f_t = D::tangential(p, &mut state.psi, n, v_t, dt, f_n.abs());
+    let f_t = D::tangential(p, &mut state.psi, n, v_t, spin_sum, dt, f_n.abs());
     let force = n * f_n + f_t;
     let n_cross_ft = D::torque(n, f_t);
     let onset = if was_touching {
@@ -105,7 +107,7 @@ fn contact<D: Dim>(
         };
         let f_n0 = normal_force(p, 0.0, v_n);
         let mut psi0 = D::Tangent::default();
-        let f_t0 = D::tangential(p, &mut psi0, n, v_t, 0.0, f_n0.abs());
+        let f_t0 = D::tangential(p, &mut psi0, n, v_t, spin_sum, 0.0, f_n0.abs());
         let force0 = n * f_n0 + f_t0;
         // Force linear from force0 at onset to force at the step's end, over tau: the impulse
         // is the trapezoid.
@@ -166,7 +168,7 @@ pub fn evaluate<D: Dim>(
             let nrm = d * (1.0 / dist);
             let v_rel = (work.vp[i] + D::spin_velocity(work.wp[i], nrm * ri))
                 - (work.vp[j] + D::spin_velocity(work.wp[j], nrm * (-rj)));
-            let out = contact(p, dt, nrm, rs - dist, v_rel, state);
+            let out = contact(p, dt, nrm, rs - dist, v_rel, work.wp[i] + work.wp[j], state);
             grains.f[i] += out.force;
             grains.f[j] -= out.force;
             grains.tau[i] += out.n_cross_ft * ri;
@@ -199,7 +201,7 @@ pub fn evaluate<D: Dim>(
             let nrm = -wall.normal;
             let ri = grains.r[i];
             let v_rel = work.vp[i] + D::spin_velocity(work.wp[i], nrm * ri);
-            let out = contact(p, dt, nrm, overlap, v_rel, state);
+            let out = contact(p, dt, nrm, overlap, v_rel, work.wp[i], state);
             grains.f[i] += out.force;
             grains.tau[i] += out.n_cross_ft * ri;
             grains.n_contacts[i] += 1;

@@ -1,0 +1,269 @@
+//! Physics tests of the 3D engine, each against an analytic result (issue 5, "Must show").
+
+use sandpile::dem::collision::{run_collision, Partner};
+use sandpile::dem::contact::{psi_components, tangent_basis, ContactParams};
+use sandpile::dem::integrate::{default_dt, D_MIN};
+use sandpile::dem::wall::Wall;
+use sandpile::dem::{Linear, Vec3, World, D3};
+
+const P: ContactParams = ContactParams::PAPER_3D;
+
+/// Restitution against the exact solution of the cutoff dashpot ODE (`exact_collision`, closed
+/// form, 3D set k_n = 1e4, eta_n = 140: e = 0.2103 for an immovable partner, m_eff = m; 0.1372 for
+/// two free diameter-1 grains, m_eff = m/2), at impact speeds 0.1, 1, 10 and three onset phases,
+/// within 0.2% at the default dt; no step with an attractive force; the largest overlap within
+/// 0.5% of the exact one.
+#[test]
+fn restitution_matches_exact_ode_at_default_dt() {
+    let dt = default_dt(&P, D_MIN);
+    let mut worst = 0.0f64;
+    for (partner, exact) in [(Partner::Fixed, 0.2103), (Partner::Free, 0.1372)] {
+        for speed in [0.1, 1.0, 10.0] {
+            for phase in [0.0, 0.37, 0.81] {
+                let r = run_collision::<D3>(P, partner, 1.0, speed, dt, phase).unwrap();
+                assert!((r.e_exact - exact).abs() < 5e-5);
+                worst = worst.max(r.e_rel_error.abs());
+                assert!(
+                    r.e_rel_error.abs() < 2e-3,
+                    "{partner:?} v={speed} phase={phase}: e={} exact={}",
+                    r.e,
+                    r.e_exact
+                );
+                assert!(!r.attraction, "{partner:?} v={speed}: attractive step");
+                assert!((r.max_overlap / r.max_overlap_exact - 1.0).abs() < 5e-3);
+            }
+        }
+    }
+    eprintln!("worst relative error of e (3D set): {worst:.3e}");
+}
+
+/// Two free 0.8 d grains under the 3D set are over-damped (eta_n / 2 m_eff = 273 > sqrt(k_n /
+/// m_eff) = 198, m_eff = 0.256): the exact ODE gives e = 0.0854. At the default dt (whose
+/// t_c / 50 is set by exactly this pair) the collision is stable: finite, no attractive step, the
+/// grains separate, and e is within 1% of the exact value.
+#[test]
+fn overdamped_small_pair_is_stable() {
+    let dt = default_dt(&P, D_MIN);
+    for speed in [0.1, 1.0, 10.0] {
+        for phase in [0.0, 0.5] {
+            let r = run_collision::<D3>(P, Partner::Free, 0.8, speed, dt, phase).unwrap();
+            assert!((r.e_exact - 0.0854).abs() < 5e-5);
+            assert!(r.e.is_finite() && r.e > 0.0, "e = {}", r.e);
+            assert!(!r.attraction, "v={speed}: attractive step");
+            assert!(
+                r.e_rel_error.abs() < 1e-2,
+                "v={speed}: e={} exact={}",
+                r.e,
+                r.e_exact
+            );
+        }
+    }
+}
+
+/// A sphere on a flat wall z = 0, diameter 1, launched at v0 along x with spin w_y = w0 (w_y > 0
+/// is forward rolling: the contact point's velocity is v - r w_y; w0 < 0 is backspin). Friction
+/// acts at the contact point, gravity and the normal force pass through it, so the angular
+/// momentum about the contact point, m v r + I w_y with I = 2 m r^2 / 5, is conserved: the sphere
+/// ends rolling without slip at v_f = (5 v0 + 2 r w0) / 7 (5/7 v0 without spin; for backspin of
+/// magnitude W = -w0, the classic (5 v0 - 2 r W) / 7). Returns (v_f measured, slip, whether the
+/// total energy, kinetic + potential + springs, ever rose by more than 1e-7 of its start).
+fn roll(v0: f64, w0: f64) -> (f64, f64, f64) {
+    let dt = default_dt(&P, D_MIN);
+    let mut w = World::<D3>::new(P, dt, true);
+    w.add_wall(Wall::new(Vec3::zero(), Vec3::new(0.0, 0.0, 1.0), None));
+    let i = w.add_grain(
+        Vec3::new(0.0, 0.0, 0.5 - 1.0 / P.k_n),
+        Vec3::new(v0, 0.0, 0.0),
+        1.0,
+        false,
+    );
+    w.grains.w[i] = Vec3::new(0.0, w0, 0.0);
+    let e0 = w.energy().total();
+    let mut e_max = e0;
+    let mut worst_rise = 0.0f64;
+    let (mut v_sum, mut slip_sum, mut n) = (0.0, 0.0, 0);
+    let steps = (5.0 / dt) as usize;
+    for s in 0..steps {
+        w.step();
+        let e = w.energy().total();
+        worst_rise = worst_rise.max((e - e_max) / e0);
+        e_max = e_max.max(e);
+        if s > steps * 4 / 5 {
+            v_sum += w.grains.v[i].x;
+            slip_sum += w.grains.v[i].x - 0.5 * w.grains.w[i].y;
+            n += 1;
+        }
+        assert!(w.grains.v[i].y.abs() < 1e-12 && w.grains.w[i].x.abs() < 1e-12);
+    }
+    (v_sum / n as f64, slip_sum / n as f64, worst_rise)
+}
+
+/// Sliding without spin: ends rolling at 5/7 v0 (see [`roll`]), within 0.3%, no residual slip,
+/// total energy never rising beyond 1e-7 of its initial value (integration noise).
+#[test]
+fn sliding_sphere_ends_rolling_at_five_sevenths() {
+    let (v, slip, rise) = roll(1.0, 0.0);
+    assert!((v / (5.0 / 7.0) - 1.0).abs() < 3e-3, "final speed {v}");
+    assert!(slip.abs() < 1e-3, "still slipping: {slip}");
+    assert!(rise < 1e-7, "energy rose by {rise:e} of its start");
+}
+
+/// Backspin W = 1 (w_y = -1) at v0 = 1, r = 0.5: ends rolling at (5 v0 - 2 r W) / 7 = 4/7 (see
+/// [`roll`]), within 0.3%; energy never rises.
+#[test]
+fn backspun_sphere_ends_rolling_at_classic_speed() {
+    let (v, slip, rise) = roll(1.0, -1.0);
+    assert!((v / (4.0 / 7.0) - 1.0).abs() < 3e-3, "final speed {v}");
+    assert!(slip.abs() < 1e-3, "still slipping: {slip}");
+    assert!(rise < 1e-7, "energy rose by {rise:e} of its start");
+}
+
+/// Rodrigues: v turned by angle `th` about the unit axis `a`.
+fn rotate(v: Vec3, a: Vec3, th: f64) -> Vec3 {
+    v * th.cos() + a.cross(v) * th.sin() + a * (a.dot(v) * (1.0 - th.cos()))
+}
+
+fn angle(a: Vec3, b: Vec3) -> f64 {
+    a.cross(b).norm().atan2(a.dot(b))
+}
+
+/// What one orbit measured.
+struct Orbit {
+    /// Largest |Psi . n| / |Psi| over the orbit.
+    normal_part: f64,
+    /// Largest | |Psi| / |Psi_0| - 1 |.
+    length_drift: f64,
+    /// Angle between the engine's Psi and the rigidly rotated Psi_0 at the end [rad].
+    engine_error: f64,
+    /// Largest angle between the paper's literal record (components in (t_1, t_2) held fixed,
+    /// since there is no slip) and the rigidly rotated Psi_0 over the orbit [rad].
+    literal_error: f64,
+}
+
+/// A pair turning rigidly about the unit `axis` at rate omega = 1 for one full turn, the contact
+/// normal starting at `n0`: grain A (diameter 1) at the origin, grain B (diameter 1) fixed, moved
+/// on the circle |x_B| = 1 - 1e-5 with the prescribed velocity omega axis x x_B; both spin at
+/// omega s axis with s = |x_B| / (r_A + r_B), which makes the slip exactly zero (A's inverse mass
+/// is made negligible so that only the prescribed kinematics act). With no slip, the physical
+/// tangential displacement turns rigidly with the pair: Psi(t) = R(axis, omega t) Psi_0, exactly
+/// tangent and of constant length. Psi_0 = 4e-6 d (spring 0.01 m g, below the Coulomb bound 0.02).
+fn orbit(axis: Vec3, n0: Vec3, psi_dir: Vec3) -> Orbit {
+    let dt = default_dt(&P, D_MIN);
+    let omega = 1.0;
+    let dist = 1.0 - 1e-5;
+    let spin = axis * (omega * dist);
+    let mut w = World::<D3>::new(P, dt, false);
+    let a = w.add_grain(Vec3::zero(), Vec3::zero(), 1.0, false);
+    let b = w.add_grain(n0 * dist, Vec3::zero(), 1.0, true);
+    w.grains.inv_m[a] = 1e-15;
+    w.grains.inv_i[a] = 1e-15;
+    let psi0 = {
+        let t = psi_dir - n0 * psi_dir.dot(n0);
+        t * (4e-6 / t.norm())
+    };
+    let (ida, idb) = (w.grains.id[a], w.grains.id[b]);
+    w.neighbors.preload(&[((ida, idb), psi0)]);
+    let (t1, t2) = tangent_basis(n0);
+    let c = [psi0.dot(t1), psi0.dot(t2)];
+    let steps = (2.0 * std::f64::consts::PI / (omega * dt)).round() as usize;
+    let mut out = Orbit {
+        normal_part: 0.0,
+        length_drift: 0.0,
+        engine_error: 0.0,
+        literal_error: 0.0,
+    };
+    for k in 0..steps {
+        // The forces of step k are evaluated at its end, t_{k+1}: B is placed there.
+        let th = omega * dt * (k + 1) as f64;
+        let xb = rotate(n0, axis, th) * dist;
+        let g = &mut w.grains;
+        g.x[a] = Vec3::zero();
+        g.v[a] = Vec3::zero();
+        g.w[a] = spin;
+        g.x[b] = xb;
+        g.v[b] = axis.cross(xb) * omega;
+        g.w[b] = spin;
+        w.step();
+        let n = (w.grains.x[b] - w.grains.x[a]) * (1.0 / (w.grains.x[b] - w.grains.x[a]).norm());
+        let nl = &w.neighbors;
+        let ks: Vec<usize> = (0..nl.len()).filter(|&k| nl.state[k].touching).collect();
+        assert_eq!(ks.len(), 1, "the contact was lost at step {k}");
+        let psi = nl.state[ks[0]].psi;
+        out.normal_part = out.normal_part.max(psi.dot(n).abs() / psi.norm());
+        out.length_drift = out.length_drift.max((psi.norm() / psi0.norm() - 1.0).abs());
+        let rigid = rotate(psi0, axis, th);
+        out.engine_error = angle(psi, rigid);
+        let (t1, t2) = tangent_basis(n);
+        let literal = t1 * c[0] + t2 * c[1];
+        out.literal_error = out.literal_error.max(angle(literal, rigid));
+        // The record the paper keeps is available on demand, and consistent with the vector.
+        let pc = psi_components(psi, n);
+        assert!((t1 * pc[0] + t2 * pc[1] - psi).norm() < 1e-12 * psi.norm().max(1e-300) + 1e-20);
+    }
+    out
+}
+
+/// Two grains in sustained contact turning as a rigid pair (see [`orbit`]): Psi stays tangent
+/// (|Psi . n| < 1e-9 |Psi|), its length does not drift (1e-9), and after a full turn it is back at
+/// Psi_0 within 2e-3 rad (the transport is first order per step: measured 7e-4 rad at
+/// omega dt = 1.8e-4), for four orbits: the equator (n horizontal), a cone at 0.5 rad from e_z
+/// (which needs the twist by the mean spin), a great circle through both poles n = +-e_z, and one
+/// passing 0.01 rad from the pole. The paper's literal record (components held in the (t_1, t_2)
+/// basis) is rigid on the first two but turns Psi by about pi on the last two: the measurement
+/// that motivates storing Psi as a transported vector.
+#[test]
+fn orbiting_pair_keeps_psi_tangent_and_rigid_through_the_pole() {
+    let ez = Vec3::new(0.0, 0.0, 1.0);
+    let ex = Vec3::new(1.0, 0.0, 0.0);
+    let ey = Vec3::new(0.0, 1.0, 0.0);
+    let eps = 0.01f64;
+    let cases = [
+        ("equator", ez, ex, Vec3::new(0.3, 0.5, 0.8), false),
+        (
+            "cone 0.5 rad",
+            ez,
+            Vec3::new(0.5f64.sin(), 0.0, 0.5f64.cos()),
+            Vec3::new(0.2, 1.0, -0.4),
+            false,
+        ),
+        ("through the poles", ex, ey, Vec3::new(1.0, 0.0, 0.3), true),
+        (
+            "0.01 rad from the pole",
+            Vec3::new(eps.cos(), 0.0, eps.sin()),
+            ey,
+            Vec3::new(1.0, 0.0, 0.3),
+            true,
+        ),
+    ];
+    for (name, axis, n0, psi_dir, pole) in cases {
+        let o = orbit(axis, n0, psi_dir);
+        eprintln!(
+            "{name}: |Psi.n|/|Psi| <= {:.1e}, length drift {:.1e}, engine error after a turn {:.2e} rad, literal (t1,t2) record error up to {:.3} rad",
+            o.normal_part, o.length_drift, o.engine_error, o.literal_error
+        );
+        assert!(
+            o.normal_part < 1e-9,
+            "{name}: Psi.n = {:e} |Psi|",
+            o.normal_part
+        );
+        assert!(
+            o.length_drift < 1e-9,
+            "{name}: length drift {:e}",
+            o.length_drift
+        );
+        assert!(
+            o.engine_error < 2e-3,
+            "{name}: Psi off by {} rad",
+            o.engine_error
+        );
+        if pole {
+            assert!(o.literal_error > 2.0, "{name}: literal {}", o.literal_error);
+        } else {
+            assert!(
+                o.literal_error < 1e-6,
+                "{name}: literal {}",
+                o.literal_error
+            );
+        }
+    }
+}
