@@ -6,7 +6,7 @@ use sandpile::dem::config::SceneConfig;
 use sandpile::dem::integrate::{default_dt, D_MIN};
 use sandpile::dem::{Dim, D2, D3};
 use sandpile::experiment::atomic::write_atomic;
-use sandpile::simulate::{pile_cache_dir, run_2d};
+use sandpile::simulate::{pile_cache_dir, run_2d, run_3d};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -50,7 +50,8 @@ enum Command {
     /// Experiments: run, list, verify, report.
     #[command(flatten)]
     Experiment(sandpile::experiment::cli::Command),
-    /// Runs a free scene from a TOML config (see experiments/scene2d.toml) and writes its series:
+    /// Runs a free scene from a TOML config (see experiments/scene2d.toml, scene3d.toml) and writes
+    /// its series:
     /// observables.csv, ke_map.csv, summary.json.
     Simulate {
         /// The scene config.
@@ -112,13 +113,12 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             state_dir,
         } => {
             let cfg = SceneConfig::load(&config)?;
-            if cfg.dim != 2 {
-                return Err(
-                    "`dim` = 3: the 3D scene is not implemented yet (issue 5); allowed: 2".into(),
-                );
-            }
             let cache = state_dir.unwrap_or_else(pile_cache_dir);
-            let run = run_2d(&cfg, &cache)?;
+            let run = if cfg.dim == 3 {
+                run_3d(&cfg, &cache)?
+            } else {
+                run_2d(&cfg, &cache)?
+            };
             run.series.write_csv(&out.join("observables.csv"))?;
             if let Some(map) = &run.ke_map {
                 map.write_csv(&out.join("ke_map.csv"))?;

@@ -5,13 +5,13 @@
 //! experiment with the same settings starts from the same pile, bit for bit.
 
 use crate::dem::config::SceneConfig;
-use crate::dem::dim::D2;
+use crate::dem::dim::{D2, D3};
 use crate::dem::error::DemError;
-use crate::dem::scene::{build_scene_2d, Scene};
+use crate::dem::scene::{build_scene, Scene, TableDim};
 use crate::dem::state::SceneState;
 use crate::experiment::atomic::write_atomic;
 use crate::experiment::Table;
-use crate::observe::{ke_bins, sample, OBSERVABLE_COLUMNS};
+use crate::observe::{ke_bins, sample, sample_3d, OBSERVABLE_COLUMNS, OBSERVABLE_COLUMNS_3D};
 use serde::Serialize;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
@@ -40,16 +40,19 @@ pub fn pile_key(cfg: &SceneConfig) -> String {
     format!("pile-{}d-w{}-s{}-{hex}", cfg.dim, cfg.width, cfg.seed)
 }
 
-/// The prepared 2D pile for `cfg` with its feeder set from `cfg`: loaded from the cache in
-/// `cache_dir` if present, else built (poured and settled) and saved there.
-pub fn prepared_scene_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<Scene<D2>, DemError> {
+/// The prepared pile of dimension `D` for `cfg` with its feeder set from `cfg`: loaded from the
+/// cache in `cache_dir` if present, else built (poured and settled) and saved there.
+pub fn prepared_scene<D: TableDim>(
+    cfg: &SceneConfig,
+    cache_dir: &Path,
+) -> Result<Scene<D>, DemError> {
     cfg.validate()?;
     let path = cache_dir.join(format!("{}.json", pile_key(cfg)));
     let mut scene = if path.exists() {
         let text = std::fs::read_to_string(&path).map_err(|e| DemError::io(&path, e))?;
-        SceneState::<D2>::from_json(&text, &path)?.restore()
+        SceneState::<D>::from_json(&text, &path)?.restore()
     } else {
-        let scene = build_scene_2d(cfg)?;
+        let scene = build_scene::<D>(cfg)?;
         let text = SceneState::capture(&scene, cfg).to_json();
         write_atomic(&path, text.as_bytes()).map_err(|e| DemError::State {
             path: path.clone(),
@@ -57,13 +60,52 @@ pub fn prepared_scene_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<Scene<D2
         })?;
         scene
     };
-    scene.feeder = Scene::<D2>::feeder_from(cfg, scene.world.t);
+    scene.feeder = Scene::<D>::feeder_from(cfg, scene.world.t);
     Ok(scene)
+}
+
+/// [`prepared_scene`] for 2D.
+pub fn prepared_scene_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<Scene<D2>, DemError> {
+    prepared_scene::<D2>(cfg, cache_dir)
+}
+
+/// [`prepared_scene`] for 3D.
+pub fn prepared_scene_3d(cfg: &SceneConfig, cache_dir: &Path) -> Result<Scene<D3>, DemError> {
+    prepared_scene::<D3>(cfg, cache_dir)
+}
+
+/// The observables a free run of dimension `D` samples.
+pub trait Observed: TableDim {
+    /// Column names and units of a sample row.
+    fn columns() -> &'static [(&'static str, &'static str)];
+    /// One sample row at time `t` (measured from the start of sampling).
+    fn sample_row(scene: &Scene<Self>, t: f64) -> Vec<f64>;
+}
+
+impl Observed for D2 {
+    fn columns() -> &'static [(&'static str, &'static str)] {
+        &OBSERVABLE_COLUMNS
+    }
+    fn sample_row(scene: &Scene<D2>, t: f64) -> Vec<f64> {
+        sample(&scene.world.grains, t).values().to_vec()
+    }
+}
+
+impl Observed for D3 {
+    fn columns() -> &'static [(&'static str, &'static str)] {
+        &OBSERVABLE_COLUMNS_3D
+    }
+    fn sample_row(scene: &Scene<D3>, t: f64) -> Vec<f64> {
+        sample_3d(&scene.world.grains, t, scene.table_top, 0.5 * scene.width)
+            .values()
+            .to_vec()
+    }
 }
 
 /// What a run produced.
 pub struct RunOutput {
-    /// The observables ([`OBSERVABLE_COLUMNS`]), one row per sample.
+    /// The observables ([`OBSERVABLE_COLUMNS`] in 2D, [`OBSERVABLE_COLUMNS_3D`] in 3D), one row
+    /// per sample.
     pub series: Table,
     /// Kinetic energy per x bin, one row per sample (first column t), if enabled.
     pub ke_map: Option<Table>,
@@ -94,14 +136,14 @@ pub struct RunSummary {
     pub particle_steps_per_s: f64,
 }
 
-/// Runs a 2D scene from `cfg`: prepares (or loads) the pile, feeds for `warmup`, then samples every
-/// `sample_dt` for `duration`.
-pub fn run_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput, DemError> {
-    let mut scene = prepared_scene_2d(cfg, cache_dir)?;
+/// Runs a scene of dimension `D` from `cfg`: prepares (or loads) the pile, feeds for `warmup`,
+/// then samples every `sample_dt` for `duration`.
+pub fn run<D: Observed>(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput, DemError> {
+    let mut scene = prepared_scene::<D>(cfg, cache_dir)?;
     let start = std::time::Instant::now();
     let steps0 = scene.world.steps;
     let mut particle_steps = 0.0;
-    let count = |s: &Scene<D2>| s.mobile_count() as f64;
+    let count = |s: &Scene<D>| s.mobile_count() as f64;
     if cfg.warmup > 0.0 {
         scene.run(cfg.warmup, cfg.sample_dt, |s| {
             particle_steps += count(s) * (cfg.sample_dt / s.world.dt)
@@ -113,13 +155,13 @@ pub fn run_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput, DemError
     } else {
         0
     };
-    let mut rows: Vec<[f64; 8]> = Vec::new();
+    let mut rows: Vec<Vec<f64>> = Vec::new();
     let mut map_rows: Vec<Vec<f64>> = vec![Vec::new(); n_bins];
     let mut map_t = Vec::new();
     let mut bins = Vec::new();
     scene.run(cfg.duration, cfg.sample_dt, |s| {
         let t = s.world.t - t0;
-        rows.push(sample(&s.world.grains, t).values());
+        rows.push(D::sample_row(s, t));
         if n_bins > 0 {
             ke_bins(&s.world.grains, cfg.ke_bin_width, n_bins, &mut bins);
             map_t.push(t);
@@ -130,7 +172,7 @@ pub fn run_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput, DemError
         particle_steps += count(s) * (cfg.sample_dt / s.world.dt);
     })?;
     let mut series = Table::new();
-    for (k, (name, unit)) in OBSERVABLE_COLUMNS.iter().enumerate() {
+    for (k, (name, unit)) in D::columns().iter().enumerate() {
         series = series.with(*name, *unit, rows.iter().map(|r| r[k]).collect());
     }
     let ke_map = (n_bins > 0).then(|| {
@@ -159,4 +201,14 @@ pub fn run_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput, DemError
         ke_map,
         summary,
     })
+}
+
+/// [`run`] for 2D.
+pub fn run_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput, DemError> {
+    run::<D2>(cfg, cache_dir)
+}
+
+/// [`run`] for 3D.
+pub fn run_3d(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput, DemError> {
+    run::<D3>(cfg, cache_dir)
 }

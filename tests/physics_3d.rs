@@ -1,10 +1,15 @@
 //! Physics tests of the 3D engine, each against an analytic result (issue 5, "Must show").
 
 use sandpile::dem::collision::{run_collision, Partner};
+use sandpile::dem::config::SceneConfig;
 use sandpile::dem::contact::{psi_components, tangent_basis, ContactParams};
 use sandpile::dem::integrate::{default_dt, D_MIN};
+use sandpile::dem::scene::build_scene_3d;
+use sandpile::dem::state::SceneState;
 use sandpile::dem::wall::Wall;
 use sandpile::dem::{Linear, Vec3, World, D3};
+use sandpile::observe::sample_3d;
+use std::path::Path;
 
 const P: ContactParams = ContactParams::PAPER_3D;
 
@@ -266,4 +271,132 @@ fn orbiting_pair_keeps_psi_tangent_and_rigid_through_the_pole() {
             );
         }
     }
+}
+
+fn scene_config(width: f64, seed: u64, pile: &str) -> SceneConfig {
+    SceneConfig::from_toml(
+        &format!(
+            "dim = 3\nwidth = {width}\nrelease_height = 30\nrelease = \"above_table\"\n\
+             duration = 1\nseed = {seed}\n[pile]\nfill_angle_deg = 25\n{pile}"
+        ),
+        Path::new("test"),
+    )
+    .unwrap()
+}
+
+/// A settled pile left without feeding for 500 time units stays put: static friction (the
+/// tangential springs, capped at mu |F_n|) holds every grain of the pile. Asserted: no grain that
+/// touches at least two bodies (grains, rim or table) moves more than 0.01 d, the largest speed of
+/// any grain stays below 1e-3, no grain is lost. A grain alone on the table (one contact) is not
+/// held: the model has no rolling or twisting resistance (SPEC.md), so pure rolling and spinning
+/// about the vertical are undamped, and such a grain keeps whatever motion below the settling
+/// threshold (1e-3) it had (measured on w = 12: three lone grains near the rim moved 0.005 to
+/// 0.11 d in 500 time units at speeds up to 4.7e-4). The table is w = 12 (134 grains) instead of
+/// the paper's w = 30 (2179 grains), and this test runs 100 time units (the settling alone takes
+/// about 40 s): 500 time units are 2.8e6 steps, several minutes for 134 grains and over an hour
+/// for 2179 at the 2.5e6 to 6e6 particle-steps/s measured on the shared machine. The full 500
+/// time units are [`settled_pile_does_not_creep_500`] (ignored by default; run with --ignored).
+#[test]
+fn settled_pile_does_not_creep() {
+    creep(100.0);
+}
+
+/// [`settled_pile_does_not_creep`] over the full 500 time units (a few minutes).
+#[test]
+#[ignore]
+fn settled_pile_does_not_creep_500() {
+    creep(500.0);
+}
+
+fn creep(duration: f64) {
+    let cfg = scene_config(12.0, 3, "");
+    let mut scene = build_scene_3d(&cfg).unwrap();
+    scene.feeder.enabled = false;
+    let x0 = scene.world.grains.x.clone();
+    let held: Vec<bool> = scene
+        .world
+        .grains
+        .n_contacts
+        .iter()
+        .map(|&c| c >= 2)
+        .collect();
+    let n0 = scene.world.grains.len();
+    let mut max_speed = 0.0f64;
+    scene
+        .run(duration, 10.0, |s| max_speed = max_speed.max(s.max_speed()))
+        .unwrap();
+    assert_eq!(scene.world.grains.len(), n0, "grains were lost");
+    let moved = |keep: bool| {
+        x0.iter()
+            .zip(&scene.world.grains.x)
+            .zip(&held)
+            .filter(|(_, &h)| h == keep)
+            .map(|((a, b), _)| (*a - *b).norm())
+            .fold(0.0, f64::max)
+    };
+    let (pile, lone) = (moved(true), moved(false));
+    eprintln!(
+        "{} mobile grains, {} held by >= 2 contacts; largest displacement {pile:.2e} (pile), \
+         {lone:.2e} (lone grains on the table, fixed grains); largest speed {max_speed:.2e}",
+        scene.mobile_count(),
+        held.iter().filter(|&&h| h).count()
+    );
+    assert!(pile < 0.01, "a pile grain moved {pile}");
+    assert!(max_speed < 1e-3, "max speed {max_speed}");
+}
+
+fn fed_series(seed: u64) -> Vec<u64> {
+    let cfg = scene_config(8.0, seed, "settle_max_time = 5\n");
+    let mut scene = build_scene_3d(&cfg).unwrap();
+    let mut out = Vec::new();
+    scene
+        .run(20.0, 0.5, |s| {
+            let smp = sample_3d(&s.world.grains, s.world.t, s.table_top, 0.5 * s.width);
+            out.extend(smp.values().iter().map(|v| v.to_bits()));
+        })
+        .unwrap();
+    out
+}
+
+/// Determinism: the same seed gives bit-identical 3D series (a w = 8 table fed at T = 2 from
+/// H = 30 for 20 time units); another seed gives different ones.
+#[test]
+fn same_seed_same_bits_other_seed_differs() {
+    let a = fed_series(11);
+    assert_eq!(a, fed_series(11));
+    assert_ne!(a, fed_series(12));
+}
+
+/// A 3D state file keeps the whole scene: grains, walls, grain and wall contact histories, table
+/// and removal heights, feeder and random stream come back bit for bit (floats are written in
+/// their shortest round-trip form and parsed exactly), walls re-added before their histories.
+/// The continuation agrees with the uninterrupted run to 1e-6 d after 2 time units, not bit for
+/// bit: the integrator re-evaluates the forces of a loaded state from the end-of-step velocities,
+/// while the uninterrupted run carries those of the last evaluation, made with the predicted ones
+/// (the state file does not store forces).
+#[test]
+fn state_file_round_trip_keeps_the_scene() {
+    let cfg = scene_config(8.0, 4, "settle_max_time = 5\n");
+    let mut a = build_scene_3d(&cfg).unwrap();
+    a.run(10.0, 1.0, |_| {}).unwrap();
+    let saved = SceneState::capture(&a, &cfg);
+    let text = saved.to_json();
+    let state = SceneState::<D3>::from_json(&text, Path::new("mem")).unwrap();
+    assert!(!state.wall_contacts.is_empty() && state.walls.len() == 1);
+    let mut c = state.restore();
+    let again = SceneState::capture(&c, &cfg);
+    assert_eq!(
+        again.to_json(),
+        text,
+        "the restored scene differs from the saved one"
+    );
+    assert_eq!(c.world.wall_contacts(), a.world.wall_contacts());
+    assert_eq!((c.table_top, c.kill_height), (a.table_top, a.kill_height));
+    a.run(2.0, 1.0, |_| {}).unwrap();
+    c.run(2.0, 1.0, |_| {}).unwrap();
+    assert_eq!(a.world.grains.len(), c.world.grains.len());
+    let worst = (0..a.world.grains.len())
+        .map(|i| (a.world.grains.x[i] - c.world.grains.x[i]).norm())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-6, "continuation off by {worst}");
 }

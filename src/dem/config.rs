@@ -67,14 +67,15 @@ impl Default for PileConfig {
     }
 }
 
-/// A 2D (or, later, 3D) scene: table, feeding, run length, sampling.
+/// A 2D or 3D scene: table, feeding, run length, sampling.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SceneConfig {
     /// Dimension, 2 or 3. Default 2.
     #[serde(default = "default_dim")]
     pub dim: u8,
-    /// Table width w [d] (2D: the number of diameter-1 table grains). Must be >= 2.
+    /// Table width w [d] (2D: the number of diameter-1 table grains; 3D: the disc's diameter).
+    /// Must be >= 2.
     pub width: f64,
     /// Release height H [d] (above the surface or the table, see `release`). Default 20.
     #[serde(default = "default_height")]

@@ -192,6 +192,8 @@ pub fn transport_psi(psi: Vec3, n: Vec3, twist: f64) -> Vec3 {
 /// 4. *Force*: `F~_t = -k_t Psi - eta_t v_t`; `F_t = F~_t` if `|F~_t| <= mu |F_n|`, else
 ///    `mu |F_n| F~_t / |F~_t|` (eq. 5).
 ///
+/// With `dt = 0` the force is evaluated but `psi` is not written.
+///
 /// Why this reading of "Psi accumulates while sliding". Taken literally (no cap), Psi grows
 /// without bound during a slide; the force stays capped, so nothing shows until the slip reverses:
 /// then `-k_t Psi` points along the new slip and the capped force pushes the grain along its slip,
@@ -235,7 +237,11 @@ pub fn tangential_force_3d(
             Vec3::default()
         };
     }
-    *psi = s;
+    // dt = 0 evaluates without advancing (the integrator's refresh after a load): the stored
+    // record is left as it is, so that a loaded state continues from the saved bits.
+    if dt > 0.0 {
+        *psi = s;
+    }
     let trial = s * (-p.k_t) - v_t * p.eta_t;
     let mag = trial.norm();
     if mag <= bound {

@@ -92,6 +92,12 @@ impl<D: Dim> NeighborList<D> {
     /// displacement (for state files).
     pub fn touching(&self) -> Vec<((u32, u32), D::Tangent)> {
         let mut out = Vec::new();
+        if self.builds == 0 {
+            // Preloaded histories not yet applied by a build (a state just loaded).
+            out.extend(self.carry.iter().map(|(&k, &p)| (k, p)));
+            out.sort_by_key(|e| e.0);
+            return out;
+        }
         for i in 0..self.start.len() - 1 {
             for k in self.start[i] as usize..self.start[i + 1] as usize {
                 if self.state[k].touching {

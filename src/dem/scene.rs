@@ -3,6 +3,9 @@
 //!
 //! - 2D table: `round(w)` fixed grains of diameter 1 touching side by side along the x axis,
 //!   centred on the origin (centres at y = 0; the table's top is y = 0.5).
+//! - 3D table: a wall disc at z = 0 of diameter w (the table's top is z = 0), its rim lined with
+//!   fixed grains of diameter 0.8 whose centres lie on the circle of radius w/2 at z = 0.4
+//!   (resting on the plane), as many as make them touch side by side ([`add_table_3d`]).
 //! - Feeder: one grain every T (whether or not an avalanche is running), diameter uniform in
 //!   (0.8, 1), released at rest at height H above the pile's surface directly below the feed point
 //!   (the 2D rule) or at H above the table (the 3D rule). The surface is the top of the highest
@@ -11,13 +14,18 @@
 //!   waits for the first step at which it is free; [`FeedStats::delayed`] counts such steps.
 //! - Removal: mobile grains whose centre falls below `kill_height` (one diameter below the table's
 //!   centres) have left the table and are removed.
-//! - Initial pile: grains on a hexagonal lattice filling a triangle of slope `fill_angle_deg` over
-//!   the table, dropped and left to settle until the fastest grain is slower than `settle_speed`.
+//! - Initial pile: grains on a lattice filling a triangle (2D: hexagonal lattice) or a cone (3D:
+//!   hexagonal layers stacked ABAB) of slope `fill_angle_deg` over the table, dropped and left to
+//!   settle until the fastest grain is slower than `settle_speed`.
+//!
+//! [`TableDim`] holds what differs between the dimensions (the table and the lattice); everything
+//! else, [`build_scene`] included, is written once.
 
 use super::config::{FeedPoint, PileConfig, Release, SceneConfig};
-use super::dim::{Dim, Linear};
+use super::dim::{Dim, Linear, Vec2, Vec3, D2, D3};
 use super::error::DemError;
 use super::integrate::World;
+use super::wall::Wall;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha12Rng;
 use serde::{Deserialize, Serialize};
@@ -259,23 +267,17 @@ impl<D: Dim> Scene<D> {
 }
 
 /// Builds the 2D table: `round(w)` fixed diameter-1 grains touching along x, centred on 0.
-pub fn add_table_2d(world: &mut World<super::dim::D2>, width: f64) {
+pub fn add_table_2d(world: &mut World<D2>, width: f64) {
     let n = width.round() as usize;
     for k in 0..n {
         let x = -0.5 * n as f64 + 0.5 + k as f64;
-        world.add_grain(
-            super::dim::Vec2::new(x, 0.0),
-            super::dim::Vec2::zero(),
-            1.0,
-            true,
-        );
+        world.add_grain(Vec2::new(x, 0.0), Vec2::zero(), 1.0, true);
     }
 }
 
 /// Fills a triangle of slope `pile.fill_angle_deg` over a 2D table of width w with grains on a
 /// hexagonal lattice of spacing 1.02 d (no initial overlaps), diameters from the scene's stream.
-pub fn fill_triangle_2d(scene: &mut Scene<super::dim::D2>, pile: &PileConfig) {
-    use super::dim::Vec2;
+pub fn fill_triangle_2d(scene: &mut Scene<D2>, pile: &PileConfig) {
     let half = 0.5 * scene.width;
     // tan comes from libm: rounded to 12 digits so that the lattice is the same on every platform.
     let slope = (pile.fill_angle_deg.to_radians().tan() * 1e12).round() / 1e12;
@@ -304,23 +306,142 @@ pub fn fill_triangle_2d(scene: &mut Scene<super::dim::D2>, pile: &PileConfig) {
     }
 }
 
-/// Builds a 2D scene from a config: the table, an initial pile settled from a lattice (no
-/// feeding while it settles), and the feeder, whose first release is one T after the pile is
-/// ready. The pile's time origin is reset to 0.
-pub fn build_scene_2d(cfg: &SceneConfig) -> Result<Scene<super::dim::D2>, DemError> {
+/// What a scene needs per dimension: its table and its initial lattice.
+pub trait TableDim: Dim {
+    /// Height of the table's top surface [d] (2D: the top of the table grains; 3D: the plane).
+    const TABLE_TOP: f64;
+    /// Mobile grains whose centre falls below this height have left the table [d].
+    const KILL_HEIGHT: f64;
+    /// Adds the table of width (diameter) `width` to an empty world.
+    fn add_table(world: &mut World<Self>, width: f64);
+    /// Fills the space over the table with the initial lattice.
+    fn fill_pile(scene: &mut Scene<Self>, pile: &PileConfig);
+}
+
+impl TableDim for D2 {
+    const TABLE_TOP: f64 = 0.5;
+    const KILL_HEIGHT: f64 = -1.0;
+    fn add_table(world: &mut World<D2>, width: f64) {
+        add_table_2d(world, width)
+    }
+    fn fill_pile(scene: &mut Scene<D2>, pile: &PileConfig) {
+        fill_triangle_2d(scene, pile)
+    }
+}
+
+impl TableDim for D3 {
+    const TABLE_TOP: f64 = 0.0;
+    const KILL_HEIGHT: f64 = -1.0;
+    fn add_table(world: &mut World<D3>, width: f64) {
+        add_table_3d(world, width)
+    }
+    fn fill_pile(scene: &mut Scene<D3>, pile: &PileConfig) {
+        fill_cone_3d(scene, pile)
+    }
+}
+
+/// Diameter of the fixed grains lining the 3D table's rim [d].
+pub const RIM_DIAMETER: f64 = 0.8;
+
+/// Builds the 3D table: the wall disc z = 0 of radius w/2 and its rim of fixed 0.8 grains,
+/// centres on the circle of radius w/2 at z = 0.4. Their number is the smallest that leaves no
+/// gap, ceil(pi / asin(0.4 / (w/2))) (chord <= 0.8; fixed grains do not interact).
+pub fn add_table_3d(world: &mut World<D3>, width: f64) {
+    let radius = 0.5 * width;
+    world.add_wall(Wall::new(
+        Vec3::zero(),
+        Vec3::new(0.0, 0.0, 1.0),
+        Some(radius),
+    ));
+    let r = 0.5 * RIM_DIAMETER;
+    let n = (std::f64::consts::PI / (r / radius).min(1.0).asin()).ceil() as usize;
+    for k in 0..n {
+        let a = 2.0 * std::f64::consts::PI * k as f64 / n as f64;
+        world.add_grain(
+            Vec3::new(radius * a.cos(), radius * a.sin(), r),
+            Vec3::zero(),
+            RIM_DIAMETER,
+            true,
+        );
+    }
+}
+
+/// Fills a cone of slope `pile.fill_angle_deg` over the 3D table, base radius w/2 - 0.92 (inside
+/// the rim), with grains on hexagonal layers of spacing 1.02 d stacked ABAB (layer height
+/// 1.02 sqrt(2/3)): no initial overlaps. Diameters from the scene's stream, in lattice order.
+pub fn fill_cone_3d(scene: &mut Scene<D3>, pile: &PileConfig) {
+    let base = 0.5 * scene.width - 0.5 * RIM_DIAMETER - 0.52;
+    let slope = (pile.fill_angle_deg.to_radians().tan() * 1e12).round() / 1e12;
+    let a = 1.02;
+    let row_h = a * 3f64.sqrt() / 2.0;
+    let layer_h = a * (2.0f64 / 3.0).sqrt();
+    let z0 = scene.table_top + 0.5 * a + 0.01;
+    let n_side = (base / a).ceil() as i64 + 2;
+    let mut layer = 0;
+    loop {
+        let z = z0 + layer as f64 * layer_h;
+        let reach = base - (z - z0) / slope;
+        if reach < 0.0 {
+            break;
+        }
+        let (ox, oy) = if layer % 2 == 0 {
+            (0.0, 0.0)
+        } else {
+            (0.5 * a, row_h / 3.0)
+        };
+        for j in -n_side..=n_side {
+            let y = j as f64 * row_h + oy;
+            let shift = if j.rem_euclid(2) == 0 { 0.0 } else { 0.5 * a };
+            for i in -n_side..=n_side {
+                let x = i as f64 * a + shift + ox;
+                if (x * x + y * y).sqrt() <= reach {
+                    let d = scene.draw_diameter();
+                    scene
+                        .world
+                        .add_grain(Vec3::new(x, y, z), Vec3::zero(), d, false);
+                }
+            }
+        }
+        layer += 1;
+    }
+}
+
+/// Builds a scene of dimension `D` from a config: the table, an initial pile settled from a
+/// lattice (no feeding while it settles), and the feeder, whose first release is one T after the
+/// pile is ready. The pile's time origin is reset to 0. Fails if `cfg.dim` is not `D`'s.
+pub fn build_scene<D: TableDim>(cfg: &SceneConfig) -> Result<Scene<D>, DemError> {
     cfg.validate()?;
+    if cfg.dim as usize != D::D {
+        return Err(DemError::config(
+            "dim",
+            cfg.dim,
+            format!("{} for a {} scene", D::D, D::NAME),
+        ));
+    }
     let mut world = World::new(cfg.params(), cfg.time_step(), true);
-    add_table_2d(&mut world, cfg.width);
-    let mut feeder = Scene::<super::dim::D2>::feeder_from(cfg, 0.0);
+    D::add_table(&mut world, cfg.width);
+    let mut feeder = Scene::<D>::feeder_from(cfg, 0.0);
     feeder.enabled = false;
     let mut scene = Scene::from_world(world, cfg.width, feeder, cfg.seed);
-    fill_triangle_2d(&mut scene, &cfg.pile);
+    scene.table_top = D::TABLE_TOP;
+    scene.kill_height = D::KILL_HEIGHT;
+    D::fill_pile(&mut scene, &cfg.pile);
     settle(&mut scene, &cfg.pile)?;
     scene.world.t = 0.0;
     scene.world.steps = 0;
-    scene.feeder = Scene::<super::dim::D2>::feeder_from(cfg, 0.0);
+    scene.feeder = Scene::<D>::feeder_from(cfg, 0.0);
     scene.stats = FeedStats::default();
     Ok(scene)
+}
+
+/// [`build_scene`] for 2D.
+pub fn build_scene_2d(cfg: &SceneConfig) -> Result<Scene<D2>, DemError> {
+    build_scene::<D2>(cfg)
+}
+
+/// [`build_scene`] for 3D.
+pub fn build_scene_3d(cfg: &SceneConfig) -> Result<Scene<D3>, DemError> {
+    build_scene::<D3>(cfg)
 }
 
 /// Runs without feeding until the fastest grain is slower than `pile.settle_speed` (checked every

@@ -10,6 +10,7 @@ use super::error::DemError;
 use super::grain::{GrainRecord, Grains};
 use super::integrate::World;
 use super::scene::{FeedStats, Feeder, Scene};
+use super::wall::Wall;
 use serde::{Deserialize, Serialize};
 
 /// Format tag and version written into every state file.
@@ -41,8 +42,17 @@ pub struct SceneState<D: Dim> {
     pub grains: Vec<GrainRecord<D>>,
     /// Touching grain pairs: (id, id, Psi).
     pub contacts: Vec<(u32, u32, D::Tangent)>,
+    /// The walls, in the order the wall contacts index them (none in 2D; older files have none).
+    #[serde(default)]
+    pub walls: Vec<Wall<D>>,
     /// Touching wall contacts: (wall, id, Psi).
     pub wall_contacts: Vec<(usize, u32, D::Tangent)>,
+    /// Height of the table's top [d] (older files: the 2D value 0.5).
+    #[serde(default = "default_table_top")]
+    pub table_top: f64,
+    /// Removal height [d] (older files: the 2D value -1).
+    #[serde(default = "default_kill_height")]
+    pub kill_height: f64,
     /// The feeder.
     pub feeder: Feeder,
     /// Feed counters.
@@ -71,15 +81,18 @@ impl<D: Dim> SceneState<D> {
                 .into_iter()
                 .map(|((a, b), p)| (a, b, p))
                 .collect(),
+            walls: w.walls().to_vec(),
             wall_contacts: w.wall_contacts(),
+            table_top: scene.table_top,
+            kill_height: scene.kill_height,
             feeder: scene.feeder.clone(),
             stats: scene.stats,
             rng_word_pos: scene.rng_word_pos(),
         }
     }
 
-    /// Rebuilds the scene (walls must be re-added by the caller's scene builder before
-    /// [`World::set_wall_contacts`] matters; 2D scenes have none).
+    /// Rebuilds the scene: grains, walls, then the grain and wall contact histories (the walls
+    /// are re-added before their histories, which index them).
     pub fn restore(&self) -> Scene<D> {
         let cfg = &self.config;
         let mut world = World::new(cfg.params(), self.dt, true);
@@ -87,8 +100,13 @@ impl<D: Dim> SceneState<D> {
         world.steps = self.steps;
         let contacts: Vec<_> = self.contacts.iter().map(|&(a, b, p)| ((a, b), p)).collect();
         world.set_grains(Grains::from_records(&self.grains), &contacts);
+        for wall in &self.walls {
+            world.add_wall(*wall);
+        }
         world.set_wall_contacts(&self.wall_contacts);
         let mut scene = Scene::from_world(world, self.width, self.feeder.clone(), cfg.seed);
+        scene.table_top = self.table_top;
+        scene.kill_height = self.kill_height;
         scene.stats = self.stats;
         scene.set_rng_word_pos(self.rng_word_pos);
         scene
@@ -121,4 +139,12 @@ impl<D: Dim> SceneState<D> {
         }
         serde_json::from_value(head).map_err(|e| bad(e.to_string()))
     }
+}
+
+fn default_table_top() -> f64 {
+    0.5
+}
+
+fn default_kill_height() -> f64 {
+    -1.0
 }

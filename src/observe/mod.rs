@@ -6,12 +6,17 @@
 //!   x < -d and with x > d [m g d];
 //! - N_l, N_r: mobile grains with x < -1.5 d and x > 1.5 d;
 //! - the number of mobile grains;
-//! - the kinetic energy summed in x bins (for the space-time map of Fig. 8).
+//! - the kinetic energy summed in x bins (for the space-time map of Fig. 8);
+//! - 3D ([`sample_3d`]): the apex (x_top, y_top, z_top) and its azimuth phi = atan2(y_top, x_top);
+//!   the mean horizontal momentum (p_1, p_2) = (1/N) sum m_i (v_x, v_y) over the N mobile grains on
+//!   the table (centre above the table's plane and within its disc) and its direction
+//!   theta = atan2(p_2, p_1) (eq. 7); N and the number of mobile grains.
 //!
 //! Samples are plain structs; the composition layer ([`crate::simulate`], the experiments) turns
 //! them into tables. [`OBSERVABLE_COLUMNS`] names the columns and their units.
 
-use crate::dem::dim::Dim;
+use crate::analysis::angles::{apex_angle, flow_angle};
+use crate::dem::dim::{Dim, D3};
 use crate::dem::grain::Grains;
 
 /// Names and units of the [`Sample`] fields, in [`Sample::values`] order.
@@ -115,4 +120,100 @@ pub fn ke_bins<D: Dim>(grains: &Grains<D>, bin: f64, n_bins: usize, out: &mut Ve
             out[k as usize] += grains.kinetic_energy(i);
         }
     }
+}
+
+/// Names and units of the [`Sample3`] fields, in [`Sample3::values`] order.
+pub const OBSERVABLE_COLUMNS_3D: [(&str, &str); 10] = [
+    ("t", "sqrt(d/g)"),
+    ("x_top", "d"),
+    ("y_top", "d"),
+    ("z_top", "d"),
+    ("phi", "rad"),
+    ("p_1", "m sqrt(g d)"),
+    ("p_2", "m sqrt(g d)"),
+    ("theta", "rad"),
+    ("n_table", "1"),
+    ("n_grains", "1"),
+];
+
+/// One sample of the 3D observables.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Sample3 {
+    /// Time [sqrt(d/g)].
+    pub t: f64,
+    /// Apex x [d] (0 when no grain touches another).
+    pub x_top: f64,
+    /// Apex y [d].
+    pub y_top: f64,
+    /// Apex height z [d].
+    pub z_top: f64,
+    /// Apex azimuth atan2(y_top, x_top) in (-pi, pi] [rad].
+    pub phi: f64,
+    /// Mean horizontal momentum, x component, over the grains on the table [m sqrt(g d)].
+    pub p_1: f64,
+    /// Mean horizontal momentum, y component [m sqrt(g d)].
+    pub p_2: f64,
+    /// Avalanche direction atan2(p_2, p_1) in (-pi, pi] [rad] (0 when p = 0).
+    pub theta: f64,
+    /// N: mobile grains on the table [1].
+    pub n_table: f64,
+    /// Mobile grains [1].
+    pub n_grains: f64,
+}
+
+impl Sample3 {
+    /// The fields in [`OBSERVABLE_COLUMNS_3D`] order.
+    pub fn values(&self) -> [f64; 10] {
+        [
+            self.t,
+            self.x_top,
+            self.y_top,
+            self.z_top,
+            self.phi,
+            self.p_1,
+            self.p_2,
+            self.theta,
+            self.n_table,
+            self.n_grains,
+        ]
+    }
+}
+
+/// The 3D observables of `grains` at time `t` on a table whose plane is at height `table_top` and
+/// whose disc has radius `table_radius` [d]: a grain is on the table when its centre is above the
+/// plane and within the disc. The apex is the highest mobile grain touching a grain or a wall.
+pub fn sample_3d(grains: &Grains<D3>, t: f64, table_top: f64, table_radius: f64) -> Sample3 {
+    let mut s = Sample3 {
+        t,
+        z_top: f64::NEG_INFINITY,
+        ..Default::default()
+    };
+    let (mut px, mut py) = (0.0, 0.0);
+    for i in 0..grains.len() {
+        if grains.is_fixed(i) {
+            continue;
+        }
+        let x = grains.x[i];
+        s.n_grains += 1.0;
+        if grains.n_contacts[i] > 0 && x.z > s.z_top {
+            s.z_top = x.z;
+            s.x_top = x.x;
+            s.y_top = x.y;
+        }
+        if x.z > table_top && x.x * x.x + x.y * x.y <= table_radius * table_radius {
+            s.n_table += 1.0;
+            px += grains.m[i] * grains.v[i].x;
+            py += grains.m[i] * grains.v[i].y;
+        }
+    }
+    if s.z_top == f64::NEG_INFINITY {
+        s.z_top = 0.0;
+    }
+    if s.n_table > 0.0 {
+        s.p_1 = px / s.n_table;
+        s.p_2 = py / s.n_table;
+    }
+    s.phi = apex_angle(s.x_top, s.y_top);
+    s.theta = flow_angle(s.p_1, s.p_2);
+    s
 }
