@@ -61,7 +61,7 @@ impl PileRun {
     }
 
     /// Runs the pile with `seed`: series, summary and final grains.
-    pub fn run(&self, seed: u64) -> Result<RunOutput, ExperimentError> {
+    pub fn run(&self, seed: u64) -> Result<RunOutput<crate::dem::D2>, ExperimentError> {
         let cfg = self.config(seed)?;
         run_2d(&cfg, &pile_cache_dir()).map_err(|e| ExperimentError::wrap("pile run", e))
     }
@@ -188,9 +188,16 @@ pub fn width_sweep(
         };
         run.config(0)?;
         for r in 0..replicas {
-            tasks.push(crate::experiment::Task::with_data(format!("w={w}"), r, run.clone()));
+            tasks.push(crate::experiment::Task::with_data(
+                format!("w={w}"),
+                r,
+                run.clone(),
+            ));
         }
     }
     let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed))?;
-    Ok(tables.chunks(replicas as usize).map(<[Table]>::to_vec).collect())
+    Ok(tables
+        .chunks(replicas as usize)
+        .map(<[Table]>::to_vec)
+        .collect())
 }

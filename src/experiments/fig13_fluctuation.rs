@@ -5,7 +5,9 @@
 
 use super::common::{increasing, mean_sem, width_sweep};
 use crate::analysis::fluctuation;
-use crate::experiment::{plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table};
+use crate::experiment::{
+    plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table,
+};
 use serde::Deserialize;
 
 /// The experiment.
@@ -44,13 +46,24 @@ impl Experiment for Fig13 {
 
     fn run(&self, ctx: &mut RunContext) -> Result<(), ExperimentError> {
         let p: Params = ctx.params()?;
-        let runs = width_sweep(ctx, &p.widths, p.release_height, p.feed_interval, p.replicas, p.warmup, p.duration, p.sample_dt)?;
-        let (mut f, mut f_err, mut sl, mut sr, mut ml, mut mr) = (vec![], vec![], vec![], vec![], vec![], vec![]);
+        let runs = width_sweep(
+            ctx,
+            &p.widths,
+            p.release_height,
+            p.feed_interval,
+            p.replicas,
+            p.warmup,
+            p.duration,
+            p.sample_dt,
+        )?;
+        let (mut f, mut f_err, mut sl, mut sr, mut ml, mut mr) =
+            (vec![], vec![], vec![], vec![], vec![], vec![]);
         for reps in &runs {
             let mut per = Vec::new();
             let (mut a, mut b, mut c, mut d) = (0.0, 0.0, 0.0, 0.0);
             for t in reps {
-                let fl = fluctuation(t.values("n_l")?, t.values("n_r")?).map_err(|e| ExperimentError::wrap("f(w)", e))?;
+                let fl = fluctuation(t.values("n_l")?, t.values("n_r")?)
+                    .map_err(|e| ExperimentError::wrap("f(w)", e))?;
                 per.push(fl.f_w);
                 a += fl.std_l;
                 b += fl.std_r;
@@ -79,7 +92,12 @@ impl Experiment for Fig13 {
             title: format!("f(w) at H = {}, T = {}", p.release_height, p.feed_interval),
             x: plot::Axis::linear("w [d]"),
             y: plot::Axis::linear("f(w) = std of N_l, N_r (mean of the two)"),
-            groups: vec![plot::Group { label: "f(w)".into(), x: p.widths.clone(), y: f.clone(), y_err: Some(f_err.clone()) }],
+            groups: vec![plot::Group {
+                label: "f(w)".into(),
+                x: p.widths.clone(),
+                y: f.clone(),
+                y_err: Some(f_err.clone()),
+            }],
             ..Default::default()
         })?;
         ctx.write_svg("f_w.svg", svg)?;
@@ -89,8 +107,17 @@ impl Experiment for Fig13 {
             doc.number(format!("f_w{w}"), f[k]);
         }
         doc.compare(
-            Comparison::trend("f(w) increasing with w", "", f.last().copied().unwrap_or(0.0) - f[0], "grows with w", increasing(&f))
-                .with_note(format!("{} replicas x {} time units per w", p.replicas, p.duration)),
+            Comparison::trend(
+                "f(w) increasing with w",
+                "",
+                f.last().copied().unwrap_or(0.0) - f[0],
+                "grows with w",
+                increasing(&f),
+            )
+            .with_note(format!(
+                "{} replicas x {} time units per w",
+                p.replicas, p.duration
+            )),
         );
         ctx.write_result(&doc)?;
         Ok(())

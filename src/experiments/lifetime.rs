@@ -4,7 +4,9 @@
 
 use super::common::{mean_sem, width_sweep};
 use crate::analysis::{lifetime_stats, CutRuns};
-use crate::experiment::{plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table};
+use crate::experiment::{
+    plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table,
+};
 use serde::Deserialize;
 
 /// The experiment.
@@ -53,7 +55,16 @@ impl Experiment for Lifetime {
     fn run(&self, ctx: &mut RunContext) -> Result<(), ExperimentError> {
         let p: Params = ctx.params()?;
         let paper: PaperValues = ctx.paper_values_as()?;
-        let runs = width_sweep(ctx, &p.widths, p.release_height, p.feed_interval, p.replicas, p.warmup, p.duration, p.sample_dt)?;
+        let runs = width_sweep(
+            ctx,
+            &p.widths,
+            p.release_height,
+            p.feed_interval,
+            p.replicas,
+            p.warmup,
+            p.duration,
+            p.sample_dt,
+        )?;
         let (mut ta, mut ta_err, mut n_runs) = (vec![], vec![], vec![]);
         let mut doc = ResultDoc::new();
         for (k, reps) in runs.iter().enumerate() {
@@ -62,33 +73,66 @@ impl Experiment for Lifetime {
                 series.push(t.values("k_l")?.to_vec());
                 series.push(t.values("k_r")?.to_vec());
             }
-            let st = lifetime_stats(&series, p.sample_dt, p.threshold, CutRuns::Exclude).map_err(|e| ExperimentError::wrap("lifetimes", e))?;
+            let st = lifetime_stats(&series, p.sample_dt, p.threshold, CutRuns::Exclude)
+                .map_err(|e| ExperimentError::wrap("lifetimes", e))?;
             let mean = st.mean_lifetime.unwrap_or(f64::NAN);
             ta.push(mean);
             ta_err.push(st.stderr.unwrap_or(0.0));
             n_runs.push(st.n_runs as f64);
             let w = p.widths[k];
             let cmp = if mean.is_finite() {
-                Comparison::range(format!("T_a, w = {w}"), "sqrt(d/g)", mean, st.stderr, (paper.t_a[0], paper.t_a[1]), "about 3 to 4")
+                Comparison::range(
+                    format!("T_a, w = {w}"),
+                    "sqrt(d/g)",
+                    mean,
+                    st.stderr,
+                    (paper.t_a[0], paper.t_a[1]),
+                    "about 3 to 4",
+                )
             } else {
                 Comparison::info(format!("T_a, w = {w}"), "sqrt(d/g)", mean)
             };
-            doc.compare(cmp.with_note(format!("{} avalanches ({} cut by the series ends, left out)", st.n_runs, st.n_cut)));
+            doc.compare(cmp.with_note(format!(
+                "{} avalanches ({} cut by the series ends, left out)",
+                st.n_runs, st.n_cut
+            )));
             doc.number(format!("T_a_w{w}"), mean);
         }
         let (m, _) = mean_sem(&ta);
-        let spread = ta.iter().cloned().fold(f64::MIN, f64::max) - ta.iter().cloned().fold(f64::MAX, f64::min);
+        let spread = ta.iter().cloned().fold(f64::MIN, f64::max)
+            - ta.iter().cloned().fold(f64::MAX, f64::min);
         let err = ta_err.iter().cloned().fold(0.0, f64::max);
         doc.compare(
-            Comparison::trend("max - min of T_a over w", "sqrt(d/g)", spread, "independent of w", spread <= (3.0 * err).max(0.1 * m))
-                .with_note("reproduced if the spread is within 3 standard errors or 10% of the mean"),
+            Comparison::trend(
+                "max - min of T_a over w",
+                "sqrt(d/g)",
+                spread,
+                "independent of w",
+                spread <= (3.0 * err).max(0.1 * m),
+            )
+            .with_note("reproduced if the spread is within 3 standard errors or 10% of the mean"),
         );
-        ctx.write_table("lifetime.csv", &Table::new().with("w", "d", p.widths.clone()).with("T_a", "sqrt(d/g)", ta.clone()).with("T_a_err", "sqrt(d/g)", ta_err.clone()).with("avalanches", "1", n_runs))?;
+        ctx.write_table(
+            "lifetime.csv",
+            &Table::new()
+                .with("w", "d", p.widths.clone())
+                .with("T_a", "sqrt(d/g)", ta.clone())
+                .with("T_a_err", "sqrt(d/g)", ta_err.clone())
+                .with("avalanches", "1", n_runs),
+        )?;
         let svg = plot::scatter_svg(&plot::ScatterPlot {
-            title: format!("mean avalanche lifetime T_a (k > {} m g d), H = {}, T = {}", p.threshold, p.release_height, p.feed_interval),
+            title: format!(
+                "mean avalanche lifetime T_a (k > {} m g d), H = {}, T = {}",
+                p.threshold, p.release_height, p.feed_interval
+            ),
             x: plot::Axis::linear("w [d]"),
             y: plot::Axis::linear("T_a [sqrt(d/g)]"),
-            groups: vec![plot::Group { label: "T_a".into(), x: p.widths.clone(), y: ta, y_err: Some(ta_err) }],
+            groups: vec![plot::Group {
+                label: "T_a".into(),
+                x: p.widths.clone(),
+                y: ta,
+                y_err: Some(ta_err),
+            }],
             ..Default::default()
         })?;
         ctx.write_svg("lifetime.svg", svg)?;
