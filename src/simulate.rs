@@ -58,6 +58,7 @@ pub fn prepared_scene_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<Scene<D2
         scene
     };
     scene.feeder = Scene::<D2>::feeder_from(cfg, scene.world.t);
+    scene.world.set_sleep(cfg.sleep);
     Ok(scene)
 }
 

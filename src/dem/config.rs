@@ -5,6 +5,7 @@
 use super::contact::ContactParams;
 use super::error::DemError;
 use super::integrate::{default_dt, validate_dt, D_MIN};
+use super::sleep::SleepConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -111,6 +112,9 @@ pub struct SceneConfig {
     /// Width [d] of the x bins of the kinetic-energy map. Default 1; 0 disables the map.
     #[serde(default = "default_bin")]
     pub ke_bin_width: f64,
+    /// Sleeping of resting grains ([`crate::dem::sleep`]). Default: off.
+    #[serde(default)]
+    pub sleep: SleepConfig,
 }
 
 fn default_dim() -> u8 {
@@ -247,6 +251,7 @@ impl SceneConfig {
         }
         finite_pos("pile.settle_speed", p.settle_speed)?;
         finite_pos("pile.settle_max_time", p.settle_max_time)?;
+        self.sleep.validate()?;
         let params = self.params();
         params.validate("contact.")?;
         validate_dt(&params, D_MIN, self.nominal_dt(), "dt")?;

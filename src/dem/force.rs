@@ -19,6 +19,7 @@ use super::contact::{normal_force, ContactParams};
 use super::dim::{Dim, Linear};
 use super::grain::Grains;
 use super::neighbor::{NeighborList, PairState};
+use super::sleep::{SleepState, AWAKE};
 use super::wall::Wall;
 
 /// Scratch arrays the evaluation writes besides the grains' forces.
@@ -124,6 +125,11 @@ fn contact<D: Dim>(
 /// Evaluates all forces and torques for the current positions and predicted velocities: gravity
 /// `gravity` [g] on every mobile grain, every listed pair, every wall contact. Fills `grains.f`,
 /// `grains.tau`, `grains.n_contacts`, and the onset corrections in `work`.
+///
+/// With sleeping on (see [`crate::dem::sleep`]), a pair is evaluated only if one of its grains is
+/// awake or a boundary sleeper (`sleep.flag`); a skipped pair keeps its history and, if it was
+/// touching, still counts as a contact. Contacts with awake grains that begin or end mark the
+/// sleeper in `sleep.wake`; touching one marks it in `sleep.touches_awake`.
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate<D: Dim>(
     p: &ContactParams,
@@ -134,9 +140,11 @@ pub fn evaluate<D: Dim>(
     nl: &mut NeighborList<D>,
     walls: &[Wall<D>],
     wall_state: &mut [Vec<PairState<D>>],
+    sleep: &mut SleepState,
 ) {
     let n = grains.len();
     debug_assert!(work.onset.is_empty(), "onset corrections not consumed");
+    assert!(nl.start.len() == n + 1 && sleep.flag.len() == n && work.vp.len() == n);
     for i in 0..n {
         grains.f[i] = if grains.is_fixed(i) {
             D::Vector::zero()
@@ -146,33 +154,62 @@ pub fn evaluate<D: Dim>(
         grains.tau[i] = D::AngVector::zero();
         grains.n_contacts[i] = 0;
     }
+    let sleeping = sleep.config.enabled;
+    let flag = &sleep.flag[..n];
+    let touches_awake = &mut sleep.touches_awake[..n];
+    let wake = &mut sleep.wake[..n];
+    let (x, r) = (&grains.x[..n], &grains.r[..n]);
+    let (vp, wp) = (&work.vp[..n], &work.wp[..n]);
+    let (f, tau, nc) = (
+        &mut grains.f[..n],
+        &mut grains.tau[..n],
+        &mut grains.n_contacts[..n],
+    );
 
     for i in 0..n {
-        let xi = grains.x[i];
-        let ri = grains.r[i];
+        let xi = x[i];
+        let ri = r[i];
+        let flag_i = flag[i];
         let (start, end) = (nl.start[i] as usize, nl.start[i + 1] as usize);
-        for k in start..end {
-            let j = nl.partner[k] as usize;
-            let d = grains.x[j] - xi;
+        let partners = &nl.partner[start..end];
+        let states = &mut nl.state[start..end];
+        for (&j, state) in partners.iter().zip(states.iter_mut()) {
+            let j = j as usize;
+            let flag_j = flag[j];
+            if flag_i | flag_j == 0 {
+                // Both asleep (or one fixed), neither on the boundary: frozen contact.
+                if state.touching {
+                    nc[i] += 1;
+                    nc[j] += 1;
+                }
+                continue;
+            }
+            let d = x[j] - xi;
             let dist2 = d.norm2();
-            let rj = grains.r[j];
+            let rj = r[j];
             let rs = ri + rj;
-            let state = &mut nl.state[k];
+            let was_touching = state.touching;
             if dist2 >= rs * rs {
                 state.touching = false;
+                if sleeping && was_touching {
+                    sleep_contact_changed(wake, flag_i, flag_j, i, j);
+                }
                 continue;
             }
             let dist = dist2.sqrt();
             let nrm = d * (1.0 / dist);
-            let v_rel = (work.vp[i] + D::spin_velocity(work.wp[i], nrm * ri))
-                - (work.vp[j] + D::spin_velocity(work.wp[j], nrm * (-rj)));
+            let v_rel = (vp[i] + D::spin_velocity(wp[i], nrm * ri))
+                - (vp[j] + D::spin_velocity(wp[j], nrm * (-rj)));
             let out = contact(p, dt, nrm, rs - dist, v_rel, state);
-            grains.f[i] += out.force;
-            grains.f[j] -= out.force;
-            grains.tau[i] += out.n_cross_ft * ri;
-            grains.tau[j] += out.n_cross_ft * rj;
-            grains.n_contacts[i] += 1;
-            grains.n_contacts[j] += 1;
+            f[i] += out.force;
+            f[j] -= out.force;
+            tau[i] += out.n_cross_ft * ri;
+            tau[j] += out.n_cross_ft * rj;
+            nc[i] += 1;
+            nc[j] += 1;
+            if sleeping && (flag_i ^ flag_j) & AWAKE != 0 {
+                sleep_touch(touches_awake, wake, flag_i, flag_j, i, j, was_touching);
+            }
             if let Some(o) = out.onset {
                 work.dj[i] += o.dj;
                 work.dj[j] -= o.dj;
@@ -192,6 +229,13 @@ pub fn evaluate<D: Dim>(
                 continue;
             }
             let state = &mut states[i];
+            if sleep.flag[i] == 0 {
+                // A plain sleeper: frozen contact, as for grain pairs.
+                if state.touching {
+                    grains.n_contacts[i] += 1;
+                }
+                continue;
+            }
             let Some(overlap) = wall.overlap(grains.x[i], grains.r[i]) else {
                 state.touching = false;
                 continue;
@@ -210,5 +254,39 @@ pub fn evaluate<D: Dim>(
                 work.onset.push(i as u32);
             }
         }
+    }
+}
+
+/// A touching contact between i and j, exactly one of them awake: records that the other (a
+/// sleeper, or a fixed grain, which the caller ignores) touches an awake grain, and wakes it if the
+/// contact is new.
+#[inline(never)]
+fn sleep_touch(
+    touches_awake: &mut [bool],
+    wake: &mut [bool],
+    flag_i: u8,
+    flag_j: u8,
+    i: usize,
+    j: usize,
+    was_touching: bool,
+) {
+    if flag_j & AWAKE != 0 {
+        touches_awake[i] = true;
+        wake[i] |= !was_touching;
+    }
+    if flag_i & AWAKE != 0 {
+        touches_awake[j] = true;
+        wake[j] |= !was_touching;
+    }
+}
+
+/// A contact between i and j ended: a sleeper loses an awake partner, so it wakes.
+#[inline(never)]
+fn sleep_contact_changed(wake: &mut [bool], flag_i: u8, flag_j: u8, i: usize, j: usize) {
+    if flag_i & AWAKE == 0 && flag_j & AWAKE != 0 {
+        wake[i] = true;
+    }
+    if flag_j & AWAKE == 0 && flag_i & AWAKE != 0 {
+        wake[j] = true;
     }
 }

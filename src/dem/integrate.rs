@@ -27,6 +27,7 @@ use super::error::DemError;
 use super::force::{evaluate, Work};
 use super::grain::Grains;
 use super::neighbor::{NeighborList, PairState};
+use super::sleep::{self, SleepConfig, SleepRecord, SleepState, AWAKE, BOUNDARY};
 use super::wall::Wall;
 
 /// Time steps per shortest collision in the default dt. Measured worst relative error of e over
@@ -132,8 +133,12 @@ pub struct World<D: Dim> {
     walls: Vec<Wall<D>>,
     wall_state: Vec<Vec<PairState<D>>>,
     work: Work<D>,
-    /// Steps taken.
+    /// Steps taken (including those a still scene skipped, see [`World::skip_still_step`]).
     pub steps: u64,
+    /// Steps skipped because every mobile grain slept.
+    pub skipped: u64,
+    /// Who sleeps ([`crate::dem::sleep`]); also the list of grains the integrator moves.
+    pub sleep: SleepState,
     forces_valid: bool,
 }
 
@@ -154,6 +159,8 @@ impl<D: Dim> World<D> {
             wall_state: Vec::new(),
             work: Work::default(),
             steps: 0,
+            skipped: 0,
+            sleep: SleepState::default(),
             forces_valid: false,
         }
     }
@@ -169,6 +176,8 @@ impl<D: Dim> World<D> {
             s.push(PairState::default());
         }
         self.work.resize(self.grains.len());
+        self.sleep.push(fixed);
+        self.sleep.rebuild_moving();
         i
     }
 
@@ -197,6 +206,8 @@ impl<D: Dim> World<D> {
             }
             *states = kept;
         }
+        self.sleep.retain(&map);
+        self.sleep.rebuild_moving();
         self.work.resize(self.grains.len());
     }
 
@@ -209,7 +220,74 @@ impl<D: Dim> World<D> {
             *s = vec![PairState::default(); self.grains.len()];
         }
         self.work.resize(self.grains.len());
+        let g = &self.grains;
+        self.sleep.reset((0..g.len()).map(|i| g.is_fixed(i)));
+        self.sleep.rebuild_moving();
         self.forces_valid = false;
+    }
+
+    /// Sets the sleep thresholds; turning sleeping off wakes every grain (at rest).
+    pub fn set_sleep(&mut self, config: SleepConfig) {
+        self.sleep.config = config;
+        if !config.enabled {
+            let g = &self.grains;
+            for i in 0..g.len() {
+                self.sleep.asleep[i] = false;
+                self.sleep.still[i] = 0.0;
+                self.sleep.flag[i] = if g.is_fixed(i) { 0 } else { AWAKE };
+            }
+            self.sleep.rebuild_moving();
+        }
+    }
+
+    /// The sleep state of the grains that sleep or have started to be still (for state files).
+    pub fn sleep_records(&self) -> Vec<SleepRecord> {
+        self.sleep.records(&self.grains.id)
+    }
+
+    /// Restores sleep states saved by [`World::sleep_records`] (after [`World::set_grains`]).
+    pub fn set_sleep_records(&mut self, records: &[SleepRecord]) {
+        let slot: std::collections::HashMap<u32, usize> = self
+            .grains
+            .id
+            .iter()
+            .enumerate()
+            .map(|(i, &id)| (id, i))
+            .collect();
+        for &(id, asleep, still, boundary) in records {
+            if let Some(&i) = slot.get(&id) {
+                if self.grains.is_fixed(i) {
+                    continue;
+                }
+                self.sleep.asleep[i] = asleep;
+                self.sleep.still[i] = still;
+                self.sleep.flag[i] = match (asleep, boundary) {
+                    (false, _) => AWAKE,
+                    (true, true) => BOUNDARY,
+                    (true, false) => 0,
+                };
+                if asleep {
+                    self.grains.v[i] = D::Vector::zero();
+                    self.grains.w[i] = D::AngVector::zero();
+                }
+            }
+        }
+        self.sleep.rebuild_moving();
+    }
+
+    /// True when sleeping is on and every mobile grain sleeps: stepping would change nothing but
+    /// the time (the caller may then use [`World::skip_still_step`]).
+    pub fn is_still(&self) -> bool {
+        self.sleep.enabled() && self.sleep.moving.is_empty() && self.forces_valid
+    }
+
+    /// Advances the clock by one step without computing anything (only valid when
+    /// [`World::is_still`]): `t += dt` exactly as [`World::step`] does, so times stay bit-identical.
+    pub fn skip_still_step(&mut self) {
+        debug_assert!(self.is_still());
+        self.t += self.dt;
+        self.steps += 1;
+        self.skipped += 1;
     }
 
     /// The wall contact histories, as (wall index, grain id, Psi) of touching contacts.
@@ -262,6 +340,7 @@ impl<D: Dim> World<D> {
             &mut self.neighbors,
             &self.walls,
             &mut self.wall_state,
+            &mut self.sleep,
         );
         self.work.clear_onset();
         self.forces_valid = true;
@@ -275,25 +354,40 @@ impl<D: Dim> World<D> {
         let dt = self.dt;
         let h = 0.5 * dt;
         let g = &mut self.grains;
-        let work = &mut self.work;
-        for i in 0..g.len() {
-            let inv_m = g.inv_m[i];
-            if inv_m == 0.0 {
-                work.vp[i] = g.v[i];
-                work.wp[i] = g.w[i];
-                continue;
+        let n = g.len();
+        let moving = &self.sleep.moving[..];
+        // Drift the moving grains (fixed and sleeping ones keep vp = wp = 0), and find the
+        // largest displacement since the neighbour build on the way. Plain slices, so that the
+        // compiler keeps their pointers in registers.
+        let (x, v, w, f, tau) = (
+            &mut g.x[..n],
+            &mut g.v[..n],
+            &mut g.w[..n],
+            &g.f[..n],
+            &g.tau[..n],
+        );
+        let (inv_m, inv_i) = (&g.inv_m[..n], &g.inv_i[..n]);
+        let (vp, wp) = (&mut self.work.vp[..n], &mut self.work.wp[..n]);
+        let x0 = self.neighbors.x_at_build();
+        let track = x0.len() == n;
+        let mut max_d2 = 0.0f64;
+        for &i in moving {
+            let i = i as usize;
+            let a = f[i] * inv_m[i];
+            let v_half = v[i] + a * h;
+            let xi = x[i] + v_half * dt;
+            x[i] = xi;
+            v[i] = v_half;
+            vp[i] = v_half + a * h;
+            let alpha = tau[i] * inv_i[i];
+            let w_half = w[i] + alpha * h;
+            w[i] = w_half;
+            wp[i] = w_half + alpha * h;
+            if track {
+                max_d2 = max_d2.max((xi - x0[i]).norm2());
             }
-            let a = g.f[i] * inv_m;
-            let v_half = g.v[i] + a * h;
-            g.x[i] += v_half * dt;
-            g.v[i] = v_half;
-            work.vp[i] = v_half + a * h;
-            let alpha = g.tau[i] * g.inv_i[i];
-            let w_half = g.w[i] + alpha * h;
-            g.w[i] = w_half;
-            work.wp[i] = w_half + alpha * h;
         }
-        if self.neighbors.needs_rebuild(&self.grains) {
+        if !track || self.neighbors.builds == 0 || max_d2 > self.neighbors.rebuild_limit2() {
             self.neighbors.build(&self.grains);
         }
         evaluate(
@@ -305,18 +399,22 @@ impl<D: Dim> World<D> {
             &mut self.neighbors,
             &self.walls,
             &mut self.wall_state,
+            &mut self.sleep,
         );
         let g = &mut self.grains;
         let work = &mut self.work;
-        for i in 0..g.len() {
-            let inv_m = g.inv_m[i];
-            if inv_m == 0.0 {
-                continue;
-            }
-            g.v[i] += (g.f[i] * h + work.dj[i]) * inv_m;
-            g.w[i] += (g.tau[i] * h + work.dl[i]) * g.inv_i[i];
+        let (v, w, f, tau) = (&mut g.v[..n], &mut g.w[..n], &g.f[..n], &g.tau[..n]);
+        let (inv_m, inv_i) = (&g.inv_m[..n], &g.inv_i[..n]);
+        let (dj, dl) = (&work.dj[..n], &work.dl[..n]);
+        for &i in &self.sleep.moving {
+            let i = i as usize;
+            v[i] += (f[i] * h + dj[i]) * inv_m[i];
+            w[i] += (tau[i] * h + dl[i]) * inv_i[i];
         }
         work.clear_onset();
+        if self.sleep.enabled() {
+            sleep::update(&mut self.sleep, g, &mut work.vp, &mut work.wp, dt);
+        }
         self.t += dt;
         self.steps += 1;
     }

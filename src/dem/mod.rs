@@ -17,6 +17,7 @@ pub mod grain;
 pub mod integrate;
 pub mod neighbor;
 pub mod scene;
+pub mod sleep;
 pub mod state;
 pub mod wall;
 

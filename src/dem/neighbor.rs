@@ -78,6 +78,16 @@ impl<D: Dim> NeighborList<D> {
             .any(|(&x, &x0)| (x - x0).norm2() > limit)
     }
 
+    /// Positions at the last build (empty before the first, or after [`NeighborList::preload`]).
+    pub fn x_at_build(&self) -> &[D::Vector] {
+        &self.x_at_build
+    }
+
+    /// The squared displacement beyond which the list may be incomplete: (skin / 2)^2 [d^2].
+    pub fn rebuild_limit2(&self) -> f64 {
+        0.25 * self.skin * self.skin
+    }
+
     /// Number of listed pairs.
     pub fn len(&self) -> usize {
         self.partner.len()

@@ -162,7 +162,7 @@ impl<D: Dim> Scene<D> {
 
     /// Releases a grain if one is due and its release point is free.
     fn feed(&mut self) {
-        if !self.feeder.enabled || self.world.t + 0.5 * self.world.dt < self.feeder.next_time {
+        if !self.feed_due() {
             return;
         }
         let p = match self.pending_point {
@@ -220,9 +220,29 @@ impl<D: Dim> Scene<D> {
         }
     }
 
+    /// Advances by at most `max` steps: one step, or, when every grain sleeps
+    /// ([`World::is_still`]), as many skipped steps as pass before the next feed is due. Returns
+    /// the number of steps advanced (>= 1 when `max` >= 1).
+    pub fn advance(&mut self, max: u64) -> u64 {
+        let mut k = 0;
+        while k < max && self.world.is_still() && !self.feed_due() {
+            self.world.skip_still_step();
+            k += 1;
+        }
+        if k == 0 && max > 0 {
+            self.step();
+            k = 1;
+        }
+        k
+    }
+
+    fn feed_due(&self) -> bool {
+        self.feeder.enabled && self.world.t + 0.5 * self.world.dt >= self.feeder.next_time
+    }
+
     /// Runs for `duration` [sqrt(d/g)], calling `sample` every `sample_dt` (at the first step whose
     /// time reaches each sample time; the first sample after one interval). Checks for blow-up at
-    /// every sample.
+    /// every sample. A still scene (all grains asleep) skips the steps until the next feed.
     pub fn run(
         &mut self,
         duration: f64,
@@ -232,8 +252,10 @@ impl<D: Dim> Scene<D> {
         let dt = self.world.dt;
         let steps = (duration / dt).round() as u64;
         let per_sample = ((sample_dt / dt).round() as u64).max(1);
-        for s in 1..=steps {
-            self.step();
+        let mut s = 0;
+        while s < steps {
+            let to_sample = per_sample - s % per_sample;
+            s += self.advance(to_sample.min(steps - s));
             if s.is_multiple_of(per_sample) {
                 self.world.check_finite()?;
                 sample(self);
@@ -320,6 +342,9 @@ pub fn build_scene_2d(cfg: &SceneConfig) -> Result<Scene<super::dim::D2>, DemErr
     scene.world.steps = 0;
     scene.feeder = Scene::<super::dim::D2>::feeder_from(cfg, 0.0);
     scene.stats = FeedStats::default();
+    // The pile settles without sleeping (so it does not depend on the sleep settings, which are
+    // not part of its cache key); sleeping starts with the run.
+    scene.world.set_sleep(cfg.sleep);
     Ok(scene)
 }
 

@@ -49,6 +49,10 @@ pub struct SceneState<D: Dim> {
     pub stats: FeedStats,
     /// Position of the scene's random stream.
     pub rng_word_pos: u128,
+    /// Sleep states of the grains that sleep or are becoming still: (id, asleep, still time,
+    /// boundary). Absent in files written before sleeping existed (nobody sleeps).
+    #[serde(default)]
+    pub sleep: Vec<crate::dem::sleep::SleepRecord>,
 }
 
 impl<D: Dim> SceneState<D> {
@@ -75,6 +79,7 @@ impl<D: Dim> SceneState<D> {
             feeder: scene.feeder.clone(),
             stats: scene.stats,
             rng_word_pos: scene.rng_word_pos(),
+            sleep: w.sleep_records(),
         }
     }
 
@@ -88,6 +93,8 @@ impl<D: Dim> SceneState<D> {
         let contacts: Vec<_> = self.contacts.iter().map(|&(a, b, p)| ((a, b), p)).collect();
         world.set_grains(Grains::from_records(&self.grains), &contacts);
         world.set_wall_contacts(&self.wall_contacts);
+        world.set_sleep(cfg.sleep);
+        world.set_sleep_records(&self.sleep);
         let mut scene = Scene::from_world(world, self.width, self.feeder.clone(), cfg.seed);
         scene.stats = self.stats;
         scene.set_rng_word_pos(self.rng_word_pos);
