@@ -3,7 +3,7 @@ PROFILE ?= quick
 CARGO ?= cargo
 SANDPILE = $(CARGO) run --release --quiet --
 
-.PHONY: test build list report golden fig1 fig2 fig3 fig4 fig10 clean-reports
+.PHONY: test build list report golden fig1 fig2 fig3 fig4 fig10 clean-reports bench
 
 build:
 	$(CARGO) build --release
@@ -28,3 +28,8 @@ report: build
 golden:
 	INSTA_UPDATE=always $(CARGO) test --test golden || true
 	@echo "review the changes with: cargo insta review (or git diff golden/)"
+
+# Our engine against LAMMPS on the standard scenes (installs lammps if missing); last line:
+# `bench: 2d_flow=<ratio> 2d_rest=<ratio> 3d_flow=<ratio|pending>`.
+bench:
+	./scripts/bench.sh

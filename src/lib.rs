@@ -22,6 +22,7 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod analysis;
+pub mod bench;
 pub mod dem;
 pub mod experiment;
 pub mod experiments;

@@ -1,0 +1,15 @@
+#!/bin/sh
+# make bench: our engine against LAMMPS on the standard scenes (see src/bench.rs).
+# Installs Debian's lammps package if `lmp` is missing. BENCH_SCALE=0.25 shortens every run.
+set -e
+cd "$(dirname "$0")/.."
+if ! command -v lmp >/dev/null 2>&1; then
+    echo "bench: installing LAMMPS (apt-get install lammps)" >&2
+    SUDO=""
+    [ "$(id -u)" = 0 ] || SUDO="sudo"
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq lammps >/dev/null
+fi
+export OMP_NUM_THREADS=1
+${CARGO:-cargo} build --release --quiet --bin bench
+exec "${CARGO_TARGET_DIR:-target}/release/bench"

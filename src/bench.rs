@@ -1,0 +1,372 @@
+//! Standard benchmark scenes (what `make bench` runs): prepared piles, timed runs of our engine,
+//! and the same grains written out for LAMMPS (`pair_style granular`), so that the two codes can be
+//! compared on the same scene in the same run.
+//!
+//! Speeds are measured as particle-steps per second: the number of mobile grains summed over the
+//! steps the scene advanced (a step skipped by a sleeping scene counts as taken: it is the work a
+//! code without sleeping would have done), over the wall time. For the scene at rest this makes the
+//! ratio to LAMMPS the ratio of time-to-solution.
+
+use crate::dem::config::SceneConfig;
+use crate::dem::dim::D2;
+use crate::dem::error::DemError;
+use crate::dem::scene::Scene;
+use crate::dem::state::SceneState;
+use crate::experiment::atomic::write_atomic;
+use crate::simulate::{pile_key, prepared_scene_2d};
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+/// One timed run.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Measure {
+    /// Mobile grains at the end.
+    pub grains: usize,
+    /// Steps advanced (taken or skipped by a still scene).
+    pub steps: u64,
+    /// Steps actually integrated.
+    pub steps_taken: u64,
+    /// Wall time [s].
+    pub wall_s: f64,
+    /// Mobile grains summed over the steps advanced.
+    pub particle_steps: f64,
+}
+
+impl Measure {
+    /// Particle-steps per second of wall time.
+    pub fn rate(&self) -> f64 {
+        self.particle_steps / self.wall_s.max(1e-9)
+    }
+}
+
+/// The 2D scene config of a benchmark: table width `width`, feed interval `interval`.
+pub fn config_2d(width: f64, interval: f64) -> SceneConfig {
+    let text =
+        format!("width = {width}\nfeed_interval = {interval}\nduration = 1.0\nke_bin_width = 0\n");
+    SceneConfig::from_toml(&text, Path::new("bench.toml")).expect("bench config is valid")
+}
+
+/// The prepared pile of `cfg` fed for `warmup` [sqrt(d/g)] (the state cached in `cache_dir`).
+pub fn warmed_scene_2d(
+    cfg: &SceneConfig,
+    warmup: f64,
+    cache_dir: &Path,
+) -> Result<Scene<D2>, DemError> {
+    let path = cache_dir.join(format!(
+        "{}-bench-T{}-warm{}.json",
+        pile_key(cfg),
+        cfg.feed_interval,
+        warmup
+    ));
+    if path.exists() {
+        let text = std::fs::read_to_string(&path).map_err(|e| DemError::io(&path, e))?;
+        return Ok(SceneState::<D2>::from_json(&text, &path)?.restore());
+    }
+    let mut scene = prepared_scene_2d(cfg, cache_dir)?;
+    scene.run(warmup, 1.0, |_| {})?;
+    let text = SceneState::capture(&scene, cfg).to_json();
+    write_atomic(&path, text.as_bytes()).map_err(|e| DemError::State {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
+    Ok(scene)
+}
+
+/// Runs `scene` for `duration` [sqrt(d/g)] and times it.
+pub fn time_run(scene: &mut Scene<D2>, duration: f64) -> Result<Measure, DemError> {
+    let n_fixed = scene.world.grains.len() - scene.mobile_count();
+    let steps = (duration / scene.world.dt).round() as u64;
+    let taken0 = scene.world.steps - scene.world.skipped;
+    let start = Instant::now();
+    let mut particle_steps = 0.0;
+    let mut s = 0;
+    while s < steps {
+        let k = scene.advance(steps - s);
+        s += k;
+        particle_steps += ((scene.world.grains.len() - n_fixed) as u64 * k) as f64;
+    }
+    scene.world.check_finite()?;
+    let wall_s = start.elapsed().as_secs_f64();
+    Ok(Measure {
+        grains: scene.mobile_count(),
+        steps,
+        steps_taken: scene.world.steps - scene.world.skipped - taken0,
+        wall_s,
+        particle_steps,
+    })
+}
+
+/// The grains of a 2D scene as a LAMMPS data file (`atom_style sphere`, type 1 mobile, type 2
+/// the table): positions, diameters, velocities and spins. The density is 6 / pi, so that the mass
+/// is d^3 as ours: Debian's LAMMPS (29 Sep 2021) computes a sphere's mass (pi/6) d^3 rho from the
+/// data file in 2D too (checked: two grains of d = 1 and 0.8 at rho = 1 weigh 0.79168 = pi/6 x
+/// 1.512, not a disc's pi/4 x 1.64). `fix nve/sphere` uses the sphere's inertia (2/5) m r^2, as
+/// ours.
+pub fn lammps_data_2d(scene: &Scene<D2>) -> String {
+    let g = &scene.world.grains;
+    let (mut xlo, mut xhi, mut ylo, mut yhi) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for i in 0..g.len() {
+        xlo = xlo.min(g.x[i].x - 1.0);
+        xhi = xhi.max(g.x[i].x + 1.0);
+        ylo = ylo.min(g.x[i].y - 1.0);
+        yhi = yhi.max(g.x[i].y + 1.0);
+    }
+    // Room for grains falling off the table (removed by our scene below y = -1).
+    let (xlo, xhi, ylo, yhi) = (xlo - 20.0, xhi + 20.0, ylo.min(-5.0) - 5.0, yhi + 30.0);
+    let mut s = String::new();
+    let _ = writeln!(s, "sandpile bench state, t = {}\n", scene.world.t);
+    let _ = writeln!(s, "{} atoms\n2 atom types\n", g.len());
+    let _ = writeln!(
+        s,
+        "{xlo:.6} {xhi:.6} xlo xhi\n{ylo:.6} {yhi:.6} ylo yhi\n-0.5 0.5 zlo zhi\n"
+    );
+    let _ = writeln!(s, "Atoms # sphere\n");
+    for i in 0..g.len() {
+        let r = g.r[i];
+        let rho = 6.0 / std::f64::consts::PI;
+        let ty = if g.is_fixed(i) { 2 } else { 1 };
+        let _ = writeln!(
+            s,
+            "{} {ty} {:.17e} {rho:.17e} {:.17e} {:.17e} 0.0",
+            i + 1,
+            2.0 * r,
+            g.x[i].x,
+            g.x[i].y
+        );
+    }
+    let _ = writeln!(s, "\nVelocities\n");
+    for i in 0..g.len() {
+        let _ = writeln!(
+            s,
+            "{} {:.17e} {:.17e} 0.0 0.0 0.0 {:.17e}",
+            i + 1,
+            g.v[i].x,
+            g.v[i].y,
+            g.w[i]
+        );
+    }
+    s
+}
+
+/// The LAMMPS input script for a 2D scene written by [`lammps_data_2d`] to `data`: the paper's
+/// 2D law as `pair_style granular` (hooke normal with velocity damping, linear_history tangential
+/// with zero tangential damping, limit_damping), gravity, `fix enforce2d`, the table frozen (type
+/// 2 is not integrated and its pairs are excluded), `steps` steps of `dt`.
+pub fn lammps_input_2d(data: &str, dt: f64, steps: u64, p: &crate::dem::ContactParams) -> String {
+    format!(
+        "units lj\ndimension 2\natom_style sphere\nboundary f f p\ncomm_modify vel yes\n\
+         newton off\nread_data {data}\n\
+         group mobile type 1\ngroup table type 2\n\
+         pair_style granular\n\
+         pair_coeff * * hooke {kn} {en} tangential linear_history {kt} {xt} {mu} damping velocity limit_damping\n\
+         neighbor 0.3 bin\nneigh_modify delay 0 every 1 check yes exclude type 2 2\n\
+         fix integ mobile nve/sphere\nfix grav mobile gravity 1.0 vector 0 -1 0\n\
+         fix twod all enforce2d\n\
+         timestep {dt:.17e}\nthermo_modify lost ignore\nthermo {steps}\nrun {steps}\n",
+        kn = p.k_n,
+        en = p.eta_n,
+        kt = p.k_t,
+        xt = p.eta_t / p.eta_n,
+        mu = p.mu,
+    )
+}
+
+/// Runs LAMMPS (`lmp`, one process) on the grains of `scene` for `steps` steps; returns its loop
+/// time [s] and the mobile atom counts at the start and the end.
+pub fn run_lammps_2d(
+    scene: &Scene<D2>,
+    steps: u64,
+    dir: &Path,
+) -> Result<(f64, usize, usize), Box<dyn std::error::Error>> {
+    std::fs::create_dir_all(dir)?;
+    let data = dir.join("state.data");
+    std::fs::write(&data, lammps_data_2d(scene))?;
+    let input = dir.join("in.bench");
+    let text = lammps_input_2d(
+        data.to_str().ok_or("non-UTF-8 path")?,
+        scene.world.dt,
+        steps,
+        &scene.world.params,
+    );
+    std::fs::write(&input, text)?;
+    let out = std::process::Command::new("lmp")
+        .args(["-nocite", "-log", "none", "-in"])
+        .arg(&input)
+        .env("OMP_NUM_THREADS", "1")
+        .output()?;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    if !out.status.success() {
+        return Err(format!(
+            "lmp failed: {}{}",
+            stdout,
+            String::from_utf8_lossy(&out.stderr)
+        )
+        .into());
+    }
+    // "Loop time of 12.3 on 1 procs for 1000 steps with 1150 atoms"
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("Loop time of"))
+        .ok_or("no 'Loop time' in the LAMMPS output")?;
+    let words: Vec<&str> = line.split_whitespace().collect();
+    let loop_time: f64 = words[3].parse()?;
+    let atoms_end: usize = words[words.len() - 2].parse()?;
+    let fixed = scene.world.grains.len() - scene.mobile_count();
+    Ok((
+        loop_time,
+        scene.mobile_count(),
+        atoms_end.saturating_sub(fixed),
+    ))
+}
+
+struct Row {
+    name: &'static str,
+    ours: Measure,
+    lammps_rate: f64,
+    lammps_wall: f64,
+    note: &'static str,
+}
+
+fn print_row(r: &Row) -> f64 {
+    let lammps_time = r.ours.particle_steps / r.lammps_rate;
+    let ratio = r.ours.rate() / r.lammps_rate;
+    println!(
+        "{}: grains={} steps={} (integrated {}) wall={:.2}s particle-steps/s={:.3e} | lammps: \
+         particle-steps/s={:.3e} (measured over {:.1}s), time for the same work={:.1}s | ratio={:.2} | {}",
+        r.name,
+        r.ours.grains,
+        r.ours.steps,
+        r.ours.steps_taken,
+        r.ours.wall_s,
+        r.ours.rate(),
+        r.lammps_rate,
+        r.lammps_wall,
+        lammps_time,
+        ratio,
+        r.note
+    );
+    ratio
+}
+
+/// The folder of cached bench states: `$SANDPILE_STATE_DIR`, else `state/`.
+fn cache_dir() -> std::path::PathBuf {
+    crate::simulate::pile_cache_dir()
+}
+
+/// Seconds of simulated time of each bench run, from `$BENCH_SCALE` (default 1).
+fn scale() -> f64 {
+    std::env::var("BENCH_SCALE")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1.0)
+}
+
+/// The standard scenes (see `make bench`).
+pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
+    let dir = std::env::temp_dir().join(format!("sandpile-bench-{}", std::process::id()));
+    let k = scale();
+    let have_lammps = std::process::Command::new("lmp")
+        .arg("-h")
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    if !have_lammps {
+        return Err("lmp (LAMMPS) not found: run scripts/bench.sh, which installs it".into());
+    }
+    let mut rows = Vec::new();
+    // 2D flow: w = 80 fed at T = 2 after 100 time units of feeding; sleeping off (the kernel's own
+    // speed). LAMMPS runs the same grains for the same steps without feeding.
+    {
+        let cfg = config_2d(80.0, 2.0);
+        let base = warmed_scene_2d(&cfg, 100.0, &cache_dir())?;
+        let duration = 40.0 * k;
+        let steps = (duration / base.world.dt).round() as u64;
+        let mut scene = SceneState::capture(&base, &cfg).restore();
+        let ours = time_run(&mut scene, duration)?;
+        let (lt, n0, n1) = run_lammps_2d(&base, steps, &dir.join("flow"))?;
+        let lammps_rate = 0.5 * (n0 + n1) as f64 * steps as f64 / lt;
+        rows.push(Row {
+            name: "2d_flow",
+            ours,
+            lammps_rate,
+            lammps_wall: lt,
+            note: "w=80, T=2, sleep off; ours fed, LAMMPS unfed from the same state (feeding not matched)",
+        });
+        let mut sleepy = SceneState::capture(&base, &cfg).restore();
+        sleepy.world.set_sleep(crate::dem::sleep::SleepConfig {
+            enabled: true,
+            ..Default::default()
+        });
+        let ours = time_run(&mut sleepy, duration)?;
+        rows.push(Row {
+            name: "2d_flow_sleep",
+            ours,
+            lammps_rate,
+            lammps_wall: lt,
+            note: "the same with sleeping on (default thresholds)",
+        });
+    }
+    // 2D rest: w = 80 fed at T = 80, sleeping on, 4 feed periods from a pile settled after 400
+    // time units of feeding at T = 80. Time-to-solution: LAMMPS's speed measured on the same grains
+    // over a shorter run (its cost per particle-step does not depend on motion), scaled to the
+    // same work.
+    {
+        let cfg = config_2d(80.0, 80.0);
+        let base = warmed_scene_2d(&cfg, 400.0, &cache_dir())?;
+        let duration = 320.0 * k;
+        let mut scene = SceneState::capture(&base, &cfg).restore();
+        scene.world.set_sleep(crate::dem::sleep::SleepConfig {
+            enabled: true,
+            ..Default::default()
+        });
+        let ours = time_run(&mut scene, duration)?;
+        let steps = ((20.0 * k) / base.world.dt).round() as u64;
+        let (lt, n0, n1) = run_lammps_2d(&base, steps, &dir.join("rest"))?;
+        let lammps_rate = 0.5 * (n0 + n1) as f64 * steps as f64 / lt;
+        rows.push(Row {
+            name: "2d_rest",
+            ours,
+            lammps_rate,
+            lammps_wall: lt,
+            note: "w=80, T=80, sleep on, 320 time units; ratio = LAMMPS time / our time for the same run",
+        });
+    }
+    let ratios: Vec<f64> = rows.iter().map(print_row).collect();
+    println!("3d_flow: pending (the 3D engine is not on this branch)");
+    let _ = std::fs::remove_dir_all(&dir);
+    println!(
+        "bench: 2d_flow={:.2} 2d_rest={:.1} 3d_flow=pending",
+        ratios[0], ratios[2]
+    );
+    Ok(())
+}
+
+/// The bench program's entry point: `bench` (all scenes, with LAMMPS) or `bench profile STEPS`
+/// (only our 2D flowing scene, for a profiler).
+pub fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.is_empty() {
+        return run_all();
+    }
+    if args.first().map(String::as_str) == Some("profile") {
+        let steps: u64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(5000);
+        let cfg = config_2d(80.0, 2.0);
+        let mut scene = warmed_scene_2d(&cfg, 100.0, &cache_dir())?;
+        let duration = steps as f64 * scene.world.dt;
+        let d0 = scene.stats.delayed;
+        let m = time_run(&mut scene, duration)?;
+        println!(
+            "profile: grains={} steps={} wall={:.3}s rate={:.3e} delayed={} pairs={} builds={}",
+            m.grains,
+            m.steps,
+            m.wall_s,
+            m.rate(),
+            scene.stats.delayed - d0,
+            scene.world.neighbors.len(),
+            scene.world.neighbors.builds
+        );
+        return Ok(());
+    }
+    Err("usage: bench [profile STEPS]".into())
+}

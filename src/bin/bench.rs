@@ -1,0 +1,7 @@
+//! `make bench`: see [`sandpile::bench`].
+fn main() {
+    if let Err(e) = sandpile::bench::main() {
+        eprintln!("bench: error: {e}");
+        std::process::exit(1);
+    }
+}
