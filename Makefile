@@ -4,7 +4,7 @@ CARGO ?= cargo
 SANDPILE = $(CARGO) run --release --quiet --
 FIGURES = fig1 fig2 fig3 fig4 fig10
 
-.PHONY: all test build list report golden clean-reports $(FIGURES)
+.PHONY: all test build list report golden clean-reports bench $(FIGURES)
 
 build:
 	$(CARGO) build --release
@@ -35,3 +35,8 @@ golden:
 
 clean-reports:
 	rm -rf reports/ci reports/paper
+
+# Our engine against LAMMPS on the standard scenes (installs lammps if missing); last line:
+# `bench: 2d_flow=<ratio> 2d_rest=<ratio> 3d_flow=<ratio|pending>`.
+bench:
+	./scripts/bench.sh

@@ -66,6 +66,7 @@ pub fn prepared_scene<D: TableDim>(
     };
     let mut scene = SceneState::<D>::from_json(&text, &path)?.restore();
     scene.feeder = Scene::<D>::feeder_from(cfg, scene.world.t);
+    scene.world.set_sleep(cfg.sleep);
     Ok(scene)
 }
 

@@ -28,6 +28,9 @@ pub struct PileRun {
     pub sample_dt: f64,
     /// Time step [sqrt(d/g)]; None: the default.
     pub dt: Option<f64>,
+    /// Put resting grains to sleep ([`crate::dem::sleep`], default thresholds): pays off when
+    /// feeding is slow (T = 80), costs about 18% when it is fast (T = 2; reports/perf-notes.md).
+    pub sleep: bool,
 }
 
 impl PileRun {
@@ -48,6 +51,10 @@ impl PileRun {
             contact: None,
             pile: PileConfig::default(),
             ke_bin_width: 0.0,
+            sleep: crate::dem::sleep::SleepConfig {
+                enabled: self.sleep,
+                ..Default::default()
+            },
         };
         cfg.validate()
             .map_err(|e| ExperimentError::wrap("scene config", e))?;
@@ -173,6 +180,7 @@ pub fn width_sweep(
     warmup: f64,
     duration: f64,
     sample_dt: f64,
+    sleep: bool,
 ) -> Result<Vec<Vec<Table>>, ExperimentError> {
     let mut tasks = Vec::new();
     for &w in widths {
@@ -185,6 +193,7 @@ pub fn width_sweep(
             duration,
             sample_dt,
             dt: None,
+            sleep,
         };
         run.config(0)?;
         for r in 0..replicas {

@@ -56,6 +56,7 @@ impl Experiment for Fig01 {
             duration: 1.0,
             sample_dt: 1.0,
             dt: None,
+            sleep: false,
         };
         pile.config(0)?;
         ctx.seed("2d", 0);

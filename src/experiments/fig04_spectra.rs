@@ -65,6 +65,7 @@ impl Params {
             duration: self.duration,
             sample_dt: self.sample_dt,
             dt: self.dt,
+            sleep: false,
         }
     }
 }

@@ -43,6 +43,10 @@ struct Params {
     /// Time step [sqrt(d/g)]; absent: the default (shortest collision / 50).
     #[serde(default)]
     dt: Option<f64>,
+    /// Feed intervals T [sqrt(d/g)] at and above which resting grains sleep (a speed-up for slow
+    /// feeding that leaves the statistics unchanged, tests/sleep_2d.rs). Absent: never.
+    #[serde(default)]
+    sleep_from_interval: Option<f64>,
 }
 
 /// The paper's verdict range for one case.
@@ -125,6 +129,7 @@ impl Experiment for Fig10 {
                 duration: p.duration,
                 sample_dt: p.sample_dt,
                 dt: p.dt,
+                sleep: p.sleep_from_interval.is_some_and(|t0| t >= t0),
             };
             run.config(0)?; // a bad profile fails before any task runs
             for r in 0..p.replicas {

@@ -29,6 +29,9 @@ struct Params {
     warmup: f64,
     /// Sampled time per replica [sqrt(d/g)]. Paper: 2.0e6 in all.
     duration: f64,
+    /// Put resting grains to sleep (speed-up for slow feeding). Default false.
+    #[serde(default)]
+    sleep: bool,
     /// Sample interval [sqrt(d/g)].
     sample_dt: f64,
 }
@@ -55,6 +58,7 @@ impl Experiment for Fig13 {
             p.warmup,
             p.duration,
             p.sample_dt,
+            p.sleep,
         )?;
         let (mut f, mut f_err, mut sl, mut sr, mut ml, mut mr) =
             (vec![], vec![], vec![], vec![], vec![], vec![]);

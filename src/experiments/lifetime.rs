@@ -28,6 +28,9 @@ struct Params {
     warmup: f64,
     /// Sampled time per replica [sqrt(d/g)].
     duration: f64,
+    /// Put resting grains to sleep (speed-up for slow feeding). Default false.
+    #[serde(default)]
+    sleep: bool,
     /// Sample interval [sqrt(d/g)]; must resolve lifetimes of a few time units.
     sample_dt: f64,
     /// Energy threshold of an avalanche [m g d]. Paper: 1.
@@ -64,6 +67,7 @@ impl Experiment for Lifetime {
             p.warmup,
             p.duration,
             p.sample_dt,
+            p.sleep,
         )?;
         let (mut ta, mut ta_err, mut n_runs) = (vec![], vec![], vec![]);
         let mut doc = ResultDoc::new();
