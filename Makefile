@@ -2,9 +2,12 @@
 PROFILE ?= quick
 CARGO ?= cargo
 SANDPILE = $(CARGO) run --release --quiet --
+# The experiments `make report` runs (their quick profiles are timed to fit 30 minutes each),
+# and those that have a target but whose quick profiles are not timed yet.
 FIGURES = fig1 fig2 fig3 fig4 fig10
+UNTIMED = fig13 lifetime
 
-.PHONY: all test build list report golden clean-reports bench $(FIGURES)
+.PHONY: all test build list report golden clean-reports bench $(FIGURES) $(UNTIMED)
 
 build:
 	$(CARGO) build --release
@@ -18,7 +21,7 @@ list: build
 
 # One target per figure or table: `make fig10`, `make fig10 PROFILE=ci`. Experiments whose
 # outputs another reads (fig3 reads fig4) are run first if missing or stale.
-$(FIGURES): build
+$(FIGURES) $(UNTIMED): build
 	$(SANDPILE) run $@ --profile $(PROFILE) --with-deps
 
 # Every experiment (cached tasks are reused, so finished ones cost only their reduction), then
