@@ -356,7 +356,14 @@ impl<D: Dim> World<D> {
         let g = &mut self.grains;
         let n = g.len();
         let moving = &self.sleep.moving[..];
-        // Drift the moving grains (fixed and sleeping ones keep vp = wp = 0), and find the
+        // Fixed grains are seen by their contacts with their own (usually zero, possibly
+        // prescribed) velocities; sleeping ones keep vp = wp = 0.
+        for &i in &self.sleep.fixed {
+            let i = i as usize;
+            self.work.vp[i] = g.v[i];
+            self.work.wp[i] = g.w[i];
+        }
+        // Drift the moving grains, and find the
         // largest displacement since the neighbour build on the way. Plain slices, so that the
         // compiler keeps their pointers in registers.
         let (x, v, w, f, tau) = (

@@ -110,6 +110,9 @@ pub struct SleepState {
     pub wake: Vec<bool>,
     /// Slots of the mobile awake grains, ascending: what the integrator advances.
     pub moving: Vec<u32>,
+    /// Slots of the fixed grains, ascending: their (prescribed) velocities are what their
+    /// contacts see, so a driven boundary grain works like a moving wall.
+    pub fixed: Vec<u32>,
     /// Grains put to sleep so far.
     pub slept: u64,
     /// Grains woken so far.
@@ -166,12 +169,15 @@ impl SleepState {
         self.wake.truncate(n);
     }
 
-    /// Recomputes the list of moving grains from the flags.
+    /// Recomputes the lists of moving and of fixed grains from the flags.
     pub fn rebuild_moving(&mut self) {
         self.moving.clear();
+        self.fixed.clear();
         for (i, &f) in self.flag.iter().enumerate() {
             if f & AWAKE != 0 {
                 self.moving.push(i as u32);
+            } else if f == 0 && !self.asleep[i] {
+                self.fixed.push(i as u32);
             }
         }
     }
