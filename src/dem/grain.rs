@@ -153,6 +153,11 @@ impl<D: Dim> Grains<D> {
         0.5 * m * self.v[i].norm2() + 0.5 * inertia * self.w[i].norm2()
     }
 
+    /// The slot of every grain, keyed by its stable id (for restoring saved histories).
+    pub fn slots_by_id(&self) -> std::collections::HashMap<u32, usize> {
+        self.id.iter().enumerate().map(|(i, &id)| (id, i)).collect()
+    }
+
     /// The grains as records (for state files), in slot order.
     pub fn records(&self) -> Vec<GrainRecord<D>> {
         (0..self.len())

@@ -247,13 +247,7 @@ impl<D: Dim> World<D> {
 
     /// Restores sleep states saved by [`World::sleep_records`] (after [`World::set_grains`]).
     pub fn set_sleep_records(&mut self, records: &[SleepRecord]) {
-        let slot: std::collections::HashMap<u32, usize> = self
-            .grains
-            .id
-            .iter()
-            .enumerate()
-            .map(|(i, &id)| (id, i))
-            .collect();
+        let slot = self.grains.slots_by_id();
         for &(id, asleep, still, boundary) in records {
             if let Some(&i) = slot.get(&id) {
                 if self.grains.is_fixed(i) {
@@ -305,13 +299,7 @@ impl<D: Dim> World<D> {
 
     /// Restores wall contact histories saved by [`World::wall_contacts`].
     pub fn set_wall_contacts(&mut self, contacts: &[(usize, u32, D::Tangent)]) {
-        let slot: std::collections::HashMap<u32, usize> = self
-            .grains
-            .id
-            .iter()
-            .enumerate()
-            .map(|(i, &id)| (id, i))
-            .collect();
+        let slot = self.grains.slots_by_id();
         for &(w, id, psi) in contacts {
             if let (Some(states), Some(&i)) = (self.wall_state.get_mut(w), slot.get(&id)) {
                 states[i] = PairState {
