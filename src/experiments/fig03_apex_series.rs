@@ -75,8 +75,8 @@ impl Experiment for Fig03 {
             .count();
         let span = t[t.len() - 1] - t[0];
         let rate = 1000.0 * jumps as f64 / span;
-        let mean = x.iter().sum::<f64>() / x.len() as f64;
-        let std = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / x.len() as f64).sqrt();
+        let (mean, var) = crate::analysis::mean_and_population_variance(x);
+        let std = var.sqrt();
         let mut doc = ResultDoc::new();
         doc.compare(
             Comparison::info(
