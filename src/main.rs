@@ -4,9 +4,9 @@ use clap::{Parser, Subcommand};
 use sandpile::dem::collision::{run_collision, Partner};
 use sandpile::dem::config::SceneConfig;
 use sandpile::dem::integrate::{default_dt, D_MIN};
+use sandpile::dem::DemError;
 use sandpile::dem::{Dim, D2, D3};
-use sandpile::experiment::atomic::write_atomic;
-use sandpile::simulate::{pile_cache_dir, run_2d, run_3d};
+use sandpile::simulate::{pile_cache_dir, run_in_dir};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -51,8 +51,8 @@ enum Command {
     #[command(flatten)]
     Experiment(sandpile::experiment::cli::Command),
     /// Runs a free scene from a TOML config (see experiments/scene2d.toml, scene3d.toml) and writes
-    /// its series:
-    /// observables.csv, ke_map.csv, summary.json.
+    /// its series: observables.csv, ke_map.csv, summary.json. With `checkpoint_every` in the
+    /// config it checkpoints into OUT/checkpoint/, and the same command resumes from there.
     Simulate {
         /// The scene config.
         config: PathBuf,
@@ -114,19 +114,7 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
         } => {
             let cfg = SceneConfig::load(&config)?;
             let cache = state_dir.unwrap_or_else(pile_cache_dir);
-            let (series, ke_map, summary) = if cfg.dim == 3 {
-                let r = run_3d(&cfg, &cache)?;
-                (r.series, r.ke_map, r.summary)
-            } else {
-                let r = run_2d(&cfg, &cache)?;
-                (r.series, r.ke_map, r.summary)
-            };
-            series.write_csv(&out.join("observables.csv"))?;
-            if let Some(map) = &ke_map {
-                map.write_csv(&out.join("ke_map.csv"))?;
-            }
-            let summary = serde_json::to_string_pretty(&summary)?;
-            write_atomic(&out.join("summary.json"), summary.as_bytes())?;
+            let summary = run_in_dir(&cfg, &cache, &out)?;
             println!("{summary}");
         }
         Command::Spectrum(args) => {
@@ -149,8 +137,44 @@ impl std::fmt::Display for ExperimentFailure {
 
 impl std::error::Error for ExperimentFailure {}
 
-/// Exit codes: 0 success; 2 bad input or a failed run; for experiment commands the framework's
-/// codes (1 failure, 2 config or usage, 3 verify mismatch, 4 missing dependency).
+/// True if `e` or an error in its source chain is a run stopped by a guard.
+fn stopped_by_guard(e: &(dyn std::error::Error + 'static)) -> bool {
+    let mut cur = Some(e);
+    while let Some(err) = cur {
+        if matches!(
+            err.downcast_ref::<DemError>(),
+            Some(DemError::Unstable { .. })
+        ) {
+            return true;
+        }
+        cur = err.source();
+    }
+    false
+}
+
+/// The exit code of a failed command.
+fn exit_code(e: &(dyn std::error::Error + 'static)) -> u8 {
+    if let Some(f) = e.downcast_ref::<ExperimentFailure>() {
+        return if stopped_by_guard(&f.0) {
+            3
+        } else {
+            f.0.exit_code()
+        };
+    }
+    if stopped_by_guard(e) {
+        return 3;
+    }
+    match e.downcast_ref::<DemError>() {
+        Some(d) => d.exit_code(),
+        None => 2,
+    }
+}
+
+/// Exit codes: 0 success; 2 bad input (a config, a state file or an argument refused); 3 a run
+/// stopped by a guard (a blow-up: non-finite value or overlap beyond half a radius; the last
+/// checkpoint stays); 1 a failed read or write. Experiment commands keep the framework's codes
+/// (1 failure, 2 config or usage, 3 verify mismatch, 4 missing dependency), except that a task
+/// stopped by a guard is 3 too.
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
@@ -161,10 +185,7 @@ fn main() -> ExitCode {
                 eprintln!("  caused by: {s}");
                 src = s.source();
             }
-            match e.downcast_ref::<ExperimentFailure>() {
-                Some(f) => ExitCode::from(f.0.exit_code()),
-                None => ExitCode::from(2),
-            }
+            ExitCode::from(exit_code(e.as_ref()))
         }
     }
 }

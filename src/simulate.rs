@@ -1,22 +1,56 @@
-//! A free scene run from a config: config -> prepared pile -> warm-up -> sampled series.
+//! A free scene run from a config: config -> prepared pile -> warm-up -> sampled series, with
+//! checkpoints that let a long run be killed and resumed bit-identically.
 //!
 //! The initial pile is prepared once per (dimension, width, seed, contact constants, dt, pile
 //! settings) and cached as a state file under the pile cache folder, so that every run and every
 //! experiment with the same settings starts from the same pile, bit for bit.
+//!
+//! # Checkpoints ([`run_in_dir`], `sandpile simulate CONFIG --out DIR`)
+//! With `checkpoint_every` set, the run writes `DIR/checkpoint/` every that much simulated time
+//! (rounded to whole sample intervals, at least one), in the warm-up and in the sampled part:
+//! - `scene.state`: a state file of kind `checkpoint` ([`crate::dem::state`]: version, sha256),
+//!   holding the whole scene with its forces and predicted velocities
+//!   ([`SceneState::capture_exact`]) and the run's [`Progress`] (phase, steps done, the start of
+//!   sampling, the particle-step count, wall time so far, the sample chunks written);
+//! - `rows-NNNNNN.f64`: the samples taken since the previous checkpoint, one file per checkpoint,
+//!   as little-endian f64 records (the observables, then the KE map bins), each listed in
+//!   `scene.state` with its row count and sha256.
+//!
+//! Every file is written atomically (temporary file, fsync, rename), the state last, so a kill at
+//! any instant leaves the previous checkpoint whole. The same command finds `scene.state` and
+//! resumes from it: the scene is restored, the neighbour list built at the restored positions, and
+//! the chunks read back; the uninterrupted run rebuilds its neighbour list at every checkpoint step
+//! too, so both runs do the same arithmetic from there, and the outputs are bit-identical (tested
+//! with a SIGKILL in `tests/robust_checkpoint.rs`). The list's build schedule does not enter the
+//! force sums anyway (only touching pairs contribute, in slot order), so a run with checkpoints
+//! gives the same data as one without. A checkpoint of another config is refused (exit 2) naming
+//! the field that differs; `checkpoint_every` itself may change between attempts. When the run
+//! completes, its outputs are written (atomically) and `DIR/checkpoint/` is removed.
+//!
+//! `sandpile run` does not checkpoint inside its tasks: it resumes at task granularity (each
+//! finished task is cached in `tasks/`).
 
 use crate::dem::config::SceneConfig;
-use crate::dem::dim::{D2, D3};
+use crate::dem::dim::{Dim, D2, D3};
 use crate::dem::error::DemError;
 use crate::dem::scene::{build_scene, Scene, TableDim};
-use crate::dem::state::SceneState;
-use crate::experiment::atomic::write_atomic;
+use crate::dem::state::{decode, encode, SceneState};
+use crate::experiment::atomic::{remove_stale_temp_files, sha256_hex, write_atomic};
 use crate::experiment::Table;
 use crate::observe::{
     ke_bins, sample, sample_3d, slope_angles, OBSERVABLE_COLUMNS, OBSERVABLE_COLUMNS_3D,
 };
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The folder of a run's checkpoint inside its output folder.
+pub const CHECKPOINT_DIR: &str = "checkpoint";
+/// The checkpoint's state file inside [`CHECKPOINT_DIR`].
+pub const CHECKPOINT_STATE: &str = "scene.state";
+/// The `kind` of a checkpoint state file.
+pub const KIND_CHECKPOINT: &str = "checkpoint";
 
 /// The folder where prepared piles are cached: `$SANDPILE_STATE_DIR`, else `state/` in the
 /// package's folder.
@@ -43,7 +77,8 @@ pub fn pile_key(cfg: &SceneConfig) -> String {
 }
 
 /// The prepared pile of dimension `D` for `cfg` with its feeder set from `cfg`: loaded from the
-/// cache in `cache_dir` if present, else built (poured and settled) and saved there.
+/// cache in `cache_dir` if present, else built (poured and settled) and saved there. A cached file
+/// that is refused (damaged, another version) is an error naming it; deleting it rebuilds it.
 pub fn prepared_scene<D: TableDim>(
     cfg: &SceneConfig,
     cache_dir: &Path,
@@ -54,17 +89,24 @@ pub fn prepared_scene<D: TableDim>(
     // both paths then run the same code from the same bits (continuing the in-memory scene would
     // differ in the last bits, through the forces re-evaluated on loading, and diverge).
     let text = if path.exists() {
-        std::fs::read_to_string(&path).map_err(|e| DemError::io(&path, e))?
+        std::fs::read(&path).map_err(|e| DemError::io(&path, e))?
     } else {
         let scene = build_scene::<D>(cfg)?;
-        let text = SceneState::capture(&scene, cfg).to_json();
-        write_atomic(&path, text.as_bytes()).map_err(|e| DemError::State {
+        let text = SceneState::capture(&scene, cfg).to_text();
+        write_atomic(&path, text.as_bytes()).map_err(|e| DemError::Write {
             path: path.clone(),
             message: e.to_string(),
         })?;
-        text
+        text.into_bytes()
     };
-    let mut scene = SceneState::<D>::from_json(&text, &path)?.restore();
+    let state = SceneState::<D>::from_text(&text, &path).map_err(|e| match e {
+        DemError::State { path, message } => DemError::State {
+            message: format!("{message} (a cached pile: delete the file to rebuild it)"),
+            path,
+        },
+        other => other,
+    })?;
+    let mut scene = state.restore();
     scene.feeder = Scene::<D>::feeder_from(cfg, scene.world.t);
     scene.world.set_sleep(cfg.sleep);
     Ok(scene)
@@ -82,7 +124,7 @@ pub fn prepared_scene_3d(cfg: &SceneConfig, cache_dir: &Path) -> Result<Scene<D3
 
 /// The observables a free run of dimension `D` samples.
 pub trait Observed: TableDim {
-    /// Column names and units of a sample row.
+    /// Column names and units of a sample row (the first is the time `t`).
     fn columns() -> &'static [(&'static str, &'static str)];
     /// One sample row at time `t` (measured from the start of sampling).
     fn sample_row(scene: &Scene<Self>, t: f64) -> Vec<f64>;
@@ -138,78 +180,375 @@ pub struct RunSummary {
     pub steps: u64,
     /// Sum over steps of the grains integrated (mobile grains).
     pub particle_steps: f64,
-    /// Wall time [s].
+    /// Wall time [s], over every attempt of a resumed run.
     pub wall_time_s: f64,
     /// particle_steps / wall_time_s.
     pub particle_steps_per_s: f64,
-    /// Slope angle of the left flank at the end [degrees] (see [`crate::observe::slope_angles`]).
+    /// Slope angle of the left flank at the end [degrees] (see [`crate::observe::slope_angles`];
+    /// `null` in JSON when the flank is too short to measure).
     pub slope_left_deg: f64,
     /// Slope angle of the right flank at the end [degrees].
     pub slope_right_deg: f64,
+    /// How many times the run resumed from a checkpoint.
+    pub resumed: u32,
+}
+
+/// The part of a run a checkpoint is in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    /// Feeding before sampling.
+    Warmup,
+    /// The sampled part.
+    Sampling,
+}
+
+/// A file of samples written with a checkpoint.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Chunk {
+    /// File name inside [`CHECKPOINT_DIR`].
+    pub file: String,
+    /// Sample records it holds.
+    pub rows: u64,
+    /// Its sha256.
+    pub sha256: String,
+}
+
+/// How far a run has come (saved in checkpoints).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    /// The current part of the run.
+    pub phase: Phase,
+    /// Steps done in it.
+    pub done: u64,
+    /// Simulated time at which sampling began [sqrt(d/g)] (set when the phase is `sampling`).
+    pub t0: f64,
+    /// Particle steps so far (see [`RunSummary::particle_steps`]).
+    pub particle_steps: f64,
+    /// Wall time of the attempts before the current one [s].
+    pub wall_time_s: f64,
+    /// How many times the run resumed.
+    pub resumed: u32,
+    /// The step count of the prepared pile the run started from.
+    pub steps0: u64,
+    /// The sample chunks written so far, in order.
+    pub chunks: Vec<Chunk>,
+}
+
+/// A checkpoint's body: the run's progress and the scene.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(bound = "")]
+pub struct Checkpoint<D: Dim> {
+    /// How far the run has come.
+    pub progress: Progress,
+    /// The scene, with its dynamics.
+    pub scene: SceneState<D>,
 }
 
 /// Runs a scene of dimension `D` from `cfg`: prepares (or loads) the pile, feeds for `warmup`,
-/// then samples every `sample_dt` for `duration`.
+/// then samples every `sample_dt` for `duration`. No checkpoints (see [`run_checkpointed`]).
 pub fn run<D: Observed>(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput<D>, DemError> {
-    let mut scene = prepared_scene::<D>(cfg, cache_dir)?;
-    let start = std::time::Instant::now();
-    let steps0 = scene.world.steps;
-    let mut particle_steps = 0.0;
-    let count = |s: &Scene<D>| s.mobile_count() as f64;
-    if cfg.warmup > 0.0 {
-        scene.run(cfg.warmup, cfg.sample_dt, |s| {
-            particle_steps += count(s) * (cfg.sample_dt / s.world.dt)
-        })?;
+    run_with::<D>(cfg, cache_dir, None)
+}
+
+/// [`run`] with checkpoints in `out_dir/checkpoint/` every `cfg.checkpoint_every` (none if it is
+/// unset), resuming from the checkpoint there if one exists (module doc). The checkpoint is left
+/// in place; [`run_in_dir`] removes it once the outputs are written.
+pub fn run_checkpointed<D: Observed>(
+    cfg: &SceneConfig,
+    cache_dir: &Path,
+    out_dir: &Path,
+) -> Result<RunOutput<D>, DemError> {
+    run_with::<D>(cfg, cache_dir, Some(out_dir))
+}
+
+/// A config with the fields that may differ between the attempts of one run cleared.
+fn identity(cfg: &SceneConfig) -> SceneConfig {
+    let mut c = cfg.clone();
+    c.checkpoint_every = None;
+    c
+}
+
+/// The first top-level field in which two configs differ, with both values.
+fn first_difference(a: &SceneConfig, b: &SceneConfig) -> String {
+    let (a, b) = (
+        serde_json::to_value(identity(a)).unwrap_or_default(),
+        serde_json::to_value(identity(b)).unwrap_or_default(),
+    );
+    if let (Some(a), Some(b)) = (a.as_object(), b.as_object()) {
+        for (k, va) in a {
+            let vb = b.get(k).cloned().unwrap_or(serde_json::Value::Null);
+            if *va != vb {
+                return format!("`{k}` is {vb} in the checkpoint and {va} in the config");
+            }
+        }
+        for (k, vb) in b {
+            if !a.contains_key(k) {
+                return format!("`{k}` is {vb} in the checkpoint and unset in the config");
+            }
+        }
     }
-    let t0 = scene.world.t;
+    "the configs differ".into()
+}
+
+fn f64s_to_bytes(values: &[f64]) -> Vec<u8> {
+    values.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+fn bytes_to_f64s(bytes: &[u8]) -> Vec<f64> {
+    bytes
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+        .collect()
+}
+
+/// Loads the checkpoint in `dir` for `cfg`, if there is one: the scene, the progress and the
+/// sample records so far (`width` values each).
+#[allow(clippy::type_complexity)]
+fn load_checkpoint<D: Observed>(
+    cfg: &SceneConfig,
+    dir: &Path,
+    width: usize,
+) -> Result<Option<(Scene<D>, Progress, Vec<f64>)>, DemError> {
+    let path = dir.join(CHECKPOINT_STATE);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let bytes = std::fs::read(&path).map_err(|e| DemError::io(&path, e))?;
+    let body = decode(&bytes, KIND_CHECKPOINT, D::NAME, &path)?;
+    let ck: Checkpoint<D> = serde_json::from_str(body)
+        .map_err(|e| DemError::state(&path, format!("not a valid checkpoint: {e}")))?;
+    ck.scene
+        .check()
+        .map_err(|m| DemError::state(&path, format!("inconsistent: {m}")))?;
+    if identity(&ck.scene.config) != identity(cfg) {
+        return Err(DemError::state(
+            &path,
+            format!(
+                "a checkpoint of a different config ({}); delete {} to start over, or use \
+                 another --out",
+                first_difference(cfg, &ck.scene.config),
+                dir.display()
+            ),
+        ));
+    }
+    let mut progress = ck.progress;
+    let mut records = Vec::new();
+    for chunk in &progress.chunks {
+        let file = dir.join(&chunk.file);
+        if chunk.file.contains('/') || chunk.file.contains('\\') || chunk.file.starts_with('.') {
+            return Err(DemError::state(
+                &path,
+                format!("lists a bad chunk name `{}`", chunk.file),
+            ));
+        }
+        let data = std::fs::read(&file).map_err(|e| {
+            DemError::state(&path, format!("its sample chunk {}: {e}", file.display()))
+        })?;
+        let want = chunk.rows as usize * width * 8;
+        if data.len() != want {
+            return Err(DemError::state(
+                &file,
+                format!(
+                    "{}: {} bytes where the checkpoint lists {want}",
+                    if data.len() < want {
+                        "truncated"
+                    } else {
+                        "corrupted"
+                    },
+                    data.len()
+                ),
+            ));
+        }
+        if sha256_hex(&data) != chunk.sha256 {
+            return Err(DemError::state(
+                &file,
+                "corrupted: its sha256 differs from the checkpoint's",
+            ));
+        }
+        records.extend(bytes_to_f64s(&data));
+    }
+    if progress.phase == Phase::Warmup && !records.is_empty() {
+        return Err(DemError::state(
+            &path,
+            "inconsistent: samples before sampling began",
+        ));
+    }
+    progress.resumed += 1;
+    Ok(Some((ck.scene.restore(), progress, records)))
+}
+
+/// Writes a checkpoint of `scene` into `dir` (module doc).
+fn write_checkpoint<D: Observed>(
+    scene: &mut Scene<D>,
+    cfg: &SceneConfig,
+    dir: &Path,
+    progress: &mut Progress,
+    records: &[f64],
+    width: usize,
+    wall_now: f64,
+) -> Result<(), DemError> {
+    scene.world.check_guards()?;
+    scene.world.rebuild_neighbors();
+    let werr = |path: &Path, e: crate::experiment::ExperimentError| DemError::Write {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    let saved: u64 = progress.chunks.iter().map(|c| c.rows).sum();
+    let rows = (records.len() / width) as u64;
+    if rows > saved {
+        let data = f64s_to_bytes(&records[saved as usize * width..]);
+        let file = format!("rows-{:06}.f64", progress.chunks.len());
+        let path = dir.join(&file);
+        write_atomic(&path, &data).map_err(|e| werr(&path, e))?;
+        progress.chunks.push(Chunk {
+            file,
+            rows: rows - saved,
+            sha256: sha256_hex(&data),
+        });
+    }
+    let mut p = progress.clone();
+    p.wall_time_s += wall_now;
+    let ck = Checkpoint {
+        progress: p,
+        scene: SceneState::capture_exact(scene, cfg),
+    };
+    let body = serde_json::to_string(&ck).expect("a checkpoint always serialises");
+    let path = dir.join(CHECKPOINT_STATE);
+    write_atomic(&path, encode(KIND_CHECKPOINT, D::NAME, &body).as_bytes())
+        .map_err(|e| werr(&path, e))
+}
+
+fn run_with<D: Observed>(
+    cfg: &SceneConfig,
+    cache_dir: &Path,
+    out_dir: Option<&Path>,
+) -> Result<RunOutput<D>, DemError> {
+    cfg.validate()?;
+    let start = Instant::now();
     let n_bins = if cfg.ke_bin_width > 0.0 {
         (cfg.width / cfg.ke_bin_width).ceil() as usize
     } else {
         0
     };
-    let mut rows: Vec<Vec<f64>> = Vec::new();
-    let mut map_rows: Vec<Vec<f64>> = vec![Vec::new(); n_bins];
-    let mut map_t = Vec::new();
+    let n_cols = D::columns().len();
+    let width = n_cols + n_bins;
+    let ck_dir = out_dir.map(|d| d.join(CHECKPOINT_DIR));
+    let resumed = match &ck_dir {
+        Some(dir) => load_checkpoint::<D>(cfg, dir, width)?,
+        None => None,
+    };
+    let (mut scene, mut progress, mut records) = match resumed {
+        Some(r) => r,
+        None => {
+            let scene = prepared_scene::<D>(cfg, cache_dir)?;
+            let progress = Progress {
+                phase: Phase::Warmup,
+                done: 0,
+                t0: 0.0,
+                particle_steps: 0.0,
+                wall_time_s: 0.0,
+                resumed: 0,
+                steps0: scene.world.steps,
+                chunks: Vec::new(),
+            };
+            (scene, progress, Vec::new())
+        }
+    };
+    let dt = scene.world.dt;
+    let per_sample = ((cfg.sample_dt / dt).round() as u64).max(1);
+    // Checkpoint steps: whole numbers of sample intervals from the start of each phase.
+    let every = match (&ck_dir, cfg.checkpoint_every) {
+        (Some(_), Some(e)) => Some(((e / cfg.sample_dt).round() as u64).max(1) * per_sample),
+        _ => None,
+    };
+    let phases = [
+        (Phase::Warmup, cfg.warmup, (cfg.warmup / dt).round() as u64),
+        (
+            Phase::Sampling,
+            cfg.duration,
+            (cfg.duration / dt).round() as u64,
+        ),
+    ];
     let mut bins = Vec::new();
-    scene.run(cfg.duration, cfg.sample_dt, |s| {
-        let t = s.world.t - t0;
-        rows.push(D::sample_row(s, t));
-        if n_bins > 0 {
-            ke_bins(&s.world.grains, cfg.ke_bin_width, n_bins, &mut bins);
-            map_t.push(t);
-            for (col, &v) in map_rows.iter_mut().zip(&bins) {
-                col.push(v);
+    for (phase, duration, total) in phases {
+        if phase < progress.phase {
+            continue;
+        }
+        if phase > progress.phase {
+            progress.phase = phase;
+            progress.done = 0;
+            progress.t0 = scene.world.t;
+        }
+        if phase == Phase::Warmup && cfg.warmup <= 0.0 {
+            continue;
+        }
+        let t0 = progress.t0;
+        while progress.done < total {
+            let chunk = match every {
+                Some(k) => (k - progress.done % k).min(total - progress.done),
+                None => total - progress.done,
+            };
+            // One call for a whole phase, as without checkpoints; else whole chunks of steps
+            // (the same steps and samples: chunks end on sample steps).
+            let span = if chunk == total {
+                duration
+            } else {
+                chunk as f64 * dt
+            };
+            let particle_steps = &mut progress.particle_steps;
+            let records = &mut records;
+            let bins = &mut bins;
+            scene.run(span, cfg.sample_dt, |s| {
+                if phase == Phase::Sampling {
+                    let t = s.world.t - t0;
+                    records.extend(D::sample_row(s, t));
+                    if n_bins > 0 {
+                        ke_bins(&s.world.grains, cfg.ke_bin_width, n_bins, bins);
+                        records.extend_from_slice(bins);
+                    }
+                }
+                *particle_steps += s.mobile_count() as f64 * (cfg.sample_dt / s.world.dt);
+            })?;
+            progress.done += chunk;
+            if let (Some(k), Some(dir)) = (every, &ck_dir) {
+                if progress.done % k == 0 && progress.done < total {
+                    let wall = start.elapsed().as_secs_f64();
+                    write_checkpoint(&mut scene, cfg, dir, &mut progress, &records, width, wall)?;
+                }
             }
         }
-        particle_steps += count(s) * (cfg.sample_dt / s.world.dt);
-    })?;
+    }
+    let n_rows = records.len() / width;
+    let column = |k: usize| -> Vec<f64> { (0..n_rows).map(|r| records[r * width + k]).collect() };
     let mut series = Table::new();
     for (k, (name, unit)) in D::columns().iter().enumerate() {
-        series = series.with(*name, *unit, rows.iter().map(|r| r[k]).collect());
+        series = series.with(*name, *unit, column(k));
     }
     let ke_map = (n_bins > 0).then(|| {
-        let mut map = Table::new().with("t", "sqrt(d/g)", map_t);
+        let mut map = Table::new().with("t", "sqrt(d/g)", column(0));
         let lo = -0.5 * n_bins as f64 * cfg.ke_bin_width;
-        for (k, col) in map_rows.into_iter().enumerate() {
+        for k in 0..n_bins {
             let centre = lo + (k as f64 + 0.5) * cfg.ke_bin_width;
-            map = map.with(format!("ke_x{centre:+.1}"), "m g d", col);
+            map = map.with(format!("ke_x{centre:+.1}"), "m g d", column(n_cols + k));
         }
         map
     });
-    let wall = start.elapsed().as_secs_f64();
+    let wall = progress.wall_time_s + start.elapsed().as_secs_f64();
     let (slope_left_deg, slope_right_deg) = slope_angles(&scene.world.grains, cfg.width);
     let summary = RunSummary {
         grains: scene.mobile_count(),
         fed: scene.stats.fed,
         removed: scene.stats.removed,
         delayed_releases: scene.stats.delayed,
-        dt: scene.world.dt,
-        steps: scene.world.steps - steps0,
-        particle_steps,
+        dt,
+        steps: scene.world.steps - progress.steps0,
+        particle_steps: progress.particle_steps,
         wall_time_s: wall,
-        particle_steps_per_s: particle_steps / wall.max(1e-9),
+        particle_steps_per_s: progress.particle_steps / wall.max(1e-9),
         slope_left_deg,
         slope_right_deg,
+        resumed: progress.resumed,
     };
     Ok(RunOutput {
         series,
@@ -227,4 +566,47 @@ pub fn run_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput<D2>, DemE
 /// [`run`] for 3D.
 pub fn run_3d(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput<D3>, DemError> {
     run::<D3>(cfg, cache_dir)
+}
+
+/// The output files of [`run_in_dir`].
+pub const OUTPUT_FILES: [&str; 3] = ["observables.csv", "ke_map.csv", "summary.json"];
+
+/// `sandpile simulate`: runs `cfg` into `out_dir` with checkpoints ([`run_checkpointed`]), then
+/// writes `observables.csv`, `ke_map.csv` (if the map is on) and `summary.json`, each atomically,
+/// and removes the checkpoint. Returns the summary as pretty JSON.
+pub fn run_in_dir(cfg: &SceneConfig, cache_dir: &Path, out_dir: &Path) -> Result<String, DemError> {
+    if out_dir.is_dir() {
+        remove_stale_temp_files(out_dir).map_err(|e| DemError::Write {
+            path: out_dir.to_path_buf(),
+            message: e.to_string(),
+        })?;
+    }
+    let (series, ke_map, summary) = if cfg.dim == 3 {
+        let r = run_checkpointed::<D3>(cfg, cache_dir, out_dir)?;
+        (r.series, r.ke_map, r.summary)
+    } else {
+        let r = run_checkpointed::<D2>(cfg, cache_dir, out_dir)?;
+        (r.series, r.ke_map, r.summary)
+    };
+    let werr = |path: PathBuf, e: crate::experiment::ExperimentError| DemError::Write {
+        path,
+        message: e.to_string(),
+    };
+    let p = out_dir.join(OUTPUT_FILES[0]);
+    series.write_csv(&p).map_err(|e| werr(p.clone(), e))?;
+    let p = out_dir.join(OUTPUT_FILES[1]);
+    match &ke_map {
+        Some(map) => map.write_csv(&p).map_err(|e| werr(p.clone(), e))?,
+        // A map left by an earlier run with another config would not belong to this one.
+        None if p.exists() => std::fs::remove_file(&p).map_err(|e| DemError::io(&p, e))?,
+        None => {}
+    }
+    let text = serde_json::to_string_pretty(&summary).expect("a summary always serialises");
+    let p = out_dir.join(OUTPUT_FILES[2]);
+    write_atomic(&p, format!("{text}\n").as_bytes()).map_err(|e| werr(p.clone(), e))?;
+    let ck = out_dir.join(CHECKPOINT_DIR);
+    if ck.exists() {
+        std::fs::remove_dir_all(&ck).map_err(|e| DemError::io(&ck, e))?;
+    }
+    Ok(text)
 }

@@ -116,11 +116,11 @@ fn verify_detects_changed_and_missing_files() {
     assert!(!missing.ok);
     assert_eq!(missing.missing, vec!["msd.csv".to_string()]);
 
-    // An extra file is reported but does not fail verification.
+    // An extra data file fails verification too (issue 8: nothing unlisted may creep in).
     run_experiment_with(&exp, &opts).unwrap();
     fs::write(dir.join("notes.txt"), "by hand").unwrap();
     let extra = verify(dir).unwrap();
-    assert!(extra.ok);
+    assert!(!extra.ok);
     assert_eq!(extra.unlisted, vec!["notes.txt".to_string()]);
     fs::remove_dir_all(&root).unwrap();
 }

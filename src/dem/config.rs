@@ -1,10 +1,16 @@
 //! Scene configuration: what `sandpile simulate CONFIG.toml` reads and what experiments build from
-//! their profiles. Unknown keys are rejected; every value is checked and a bad one is reported
-//! with its field name and allowed range.
+//! their profiles. Unknown keys, wrong types and out-of-range values are rejected with one line
+//! naming the file, the field (as a dotted path, e.g. `pile.fill_angle_deg`), the value and the
+//! allowed range ([`allowed_range`] holds the ranges; [`SceneConfig::validate`] checks them).
+//!
+//! Besides the physical ranges, the limits that keep a run finite in time and memory are checked
+//! here: at most [`MAX_SAMPLES`] samples, [`MAX_STEPS`] steps and [`MAX_KE_CELLS`] cells of the
+//! kinetic-energy map, and a dt within the stability limit (t_c / 5, see
+//! [`crate::dem::integrate::validate_dt`]).
 
 use super::contact::ContactParams;
 use super::error::DemError;
-use super::integrate::{default_dt, validate_dt, D_MIN};
+use super::integrate::{default_dt, shortest_collision_time, validate_dt, D_MIN};
 use super::sleep::SleepConfig;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -50,7 +56,8 @@ pub enum Release {
 #[serde(deny_unknown_fields, default)]
 pub struct PileConfig {
     /// Slope [degrees] of the triangle of grains placed on the table before settling. Default 35
-    /// (it settles to about the slope a fed pile keeps, so little warm-up is needed).
+    /// (it settles to about the slope a fed pile keeps, so little warm-up is needed); 0: no
+    /// initial pile (an empty table).
     pub fill_angle_deg: f64,
     /// Settling ends when the largest grain speed is below this [sqrt(g d)]. Default 1e-3.
     pub settle_speed: f64,
@@ -116,6 +123,136 @@ pub struct SceneConfig {
     /// Sleeping of resting grains ([`crate::dem::sleep`]). Default: off.
     #[serde(default)]
     pub sleep: SleepConfig,
+    /// Checkpoint interval [sqrt(d/g)] of `sandpile simulate`: the full state is written to
+    /// `OUT/checkpoint/` every this much simulated time (rounded to whole sample intervals), and
+    /// the same command resumes from it. Must be >= `sample_dt`. Default: none (no checkpoints).
+    /// Checkpoints do not change the data (the resumed run is bit-identical).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoint_every: Option<f64>,
+    /// Skip the check dt <= t_c / 5 (only for testing the run-time guards: such a dt does not
+    /// resolve collisions, and the run is stopped by a guard with exit code 3). Default false.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub unchecked_dt: bool,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
+}
+
+/// Most samples a run may take (`duration / sample_dt`): 1e8 (the series are held in memory).
+pub const MAX_SAMPLES: f64 = 1e8;
+/// Most time steps a run may take (`(warmup + duration) / dt`): 1e12.
+pub const MAX_STEPS: f64 = 1e12;
+/// Most cells of the kinetic-energy map (bins times samples): 1e9 (held in memory).
+pub const MAX_KE_CELLS: f64 = 1e9;
+/// Most bins of the kinetic-energy map (`w / ke_bin_width`): 100000.
+pub const MAX_KE_BINS: f64 = 1e5;
+/// Widest table [d].
+pub const MAX_WIDTH: f64 = 10_000.0;
+/// Highest release height [d]: an impact from higher up (speed sqrt(2 H g) > 45) overlaps more
+/// than the guard allows under the paper's stiffness.
+pub const MAX_RELEASE_HEIGHT: f64 = 1000.0;
+/// Longest settling time of the initial pile [sqrt(d/g)].
+pub const MAX_SETTLE_TIME: f64 = 1e5;
+
+/// The allowed range of a config field (dotted path), in the words the errors use; `None` for a
+/// field that does not exist.
+pub fn allowed_range(field: &str) -> Option<&'static str> {
+    Some(match field {
+        "dim" => "2 or 3",
+        "width" => "a number, 2 <= w <= 10000 [d]",
+        "release_height" => "a number, 1 <= H <= 1000 [d]",
+        "feed_interval" => "a number, dt <= T, finite [sqrt(d/g)]",
+        "release" => "\"above_surface\" or \"above_table\"",
+        "feed" => "a table: kind = \"point\" with x, or kind = \"uniform\" with exclude_half_width",
+        "feed.kind" => "\"point\" or \"uniform\"",
+        "feed.x" => "a number, |x_f| <= w/2 [d]",
+        "feed.exclude_half_width" => "a number, 0 <= w_e < w/2 [d]",
+        "warmup" => "a number >= 0, finite [sqrt(d/g)]",
+        "duration" => "a number, sample_dt <= duration, at most 1e8 samples [sqrt(d/g)]",
+        "sample_dt" => "a number, dt <= sample_dt <= duration [sqrt(d/g)]",
+        "seed" => "an integer, 0 <= seed < 2^64",
+        "dt" => "a number, 0 < dt <= t_c/5 (t_c: shortest collision time) [sqrt(d/g)]",
+        "contact" => "a table with k_n, eta_n, k_t, eta_t, mu",
+        "contact.k_n" => "a finite number > 0 [m g / d]",
+        "contact.eta_n" | "contact.eta_t" => "a finite number >= 0 [m sqrt(g/d)]",
+        "contact.k_t" => "a finite number >= 0 [m g / d]",
+        "contact.mu" => "a finite number >= 0 [1]",
+        "pile" => "a table with fill_angle_deg, settle_speed, settle_max_time",
+        "pile.fill_angle_deg" => "a number, 0 <= angle < 60 (0: an empty table) [degrees]",
+        "pile.settle_speed" => "a finite number > 0 [sqrt(g d)]",
+        "pile.settle_max_time" => "a number, 0 < time <= 1e5 [sqrt(d/g)]",
+        "ke_bin_width" => "0 (no map) or a number > 0 with at most 1e5 bins and 1e9 map cells [d]",
+        "sleep" => "a table with enabled, speed, force, time, wake_force",
+        "sleep.enabled" => "true or false",
+        "sleep.speed" => "a finite number > 0 [sqrt(g d)]",
+        "sleep.force" | "sleep.wake_force" => "a finite number > 0 [m_i g] (wake_force >= force)",
+        "sleep.time" => "a finite number > 0 [sqrt(d/g)]",
+        "checkpoint_every" => "a finite number >= sample_dt [sqrt(d/g)]",
+        "unchecked_dt" => "true or false",
+        _ => return None,
+    })
+}
+
+/// The one-line [`DemError::Parse`] of a TOML or serde error at `field` (a dotted path, "." for the
+/// whole file) in `text`.
+fn parse_error(text: &str, path: &Path, field: &str, err: &toml::de::Error) -> DemError {
+    let mut message = err.message().trim().replace('\n', " ");
+    let mut value = None;
+    let mut line = None;
+    if let Some(span) = err.span() {
+        let start = span.start.min(text.len());
+        let l = text[..start].matches('\n').count() + 1;
+        line = Some(l);
+        if let Some(v) = text.get(span.clone()) {
+            let v = v.trim();
+            if !v.is_empty() && !v.contains('\n') {
+                value = Some(if v.chars().count() > 60 {
+                    format!("{}...", v.chars().take(60).collect::<String>())
+                } else {
+                    v.to_string()
+                });
+            }
+        }
+    }
+    let field = (field != "." && !field.is_empty()).then(|| field.to_string());
+    // An unknown key: serde names it in the message (the path already ends with it).
+    let unknown = message.starts_with("unknown field `");
+    if unknown {
+        // "unknown field `x`, expected one of ..." -> keep the list, it is the allowed range.
+        message = match message.split_once(", expected ") {
+            Some((_, rest)) => format!(
+                "unknown field; allowed here: {}",
+                rest.strip_prefix("one of ").unwrap_or(rest)
+            ),
+            None => "unknown field".to_string(),
+        };
+    }
+    if field.is_none() {
+        // A TOML syntax error: the span is not a value.
+        value = None;
+    }
+    let mut out = match &field {
+        Some(f) => format!("field `{f}`"),
+        None => "config".to_string(),
+    };
+    if let (Some(v), false) = (&value, unknown) {
+        out.push_str(&format!(" = {v}"));
+    }
+    if let Some(l) = line {
+        out.push_str(&format!(" (line {l})"));
+    }
+    out.push_str(&format!(": {message}"));
+    if !unknown {
+        if let Some(range) = field.as_deref().and_then(allowed_range) {
+            out.push_str(&format!("; allowed: {range}"));
+        }
+    }
+    DemError::Parse {
+        path: path.to_path_buf(),
+        field,
+        message: out,
+    }
 }
 
 fn default_dim() -> u8 {
@@ -138,19 +275,27 @@ fn default_bin() -> f64 {
 }
 
 impl SceneConfig {
-    /// Parses a config from TOML text; `path` names it in errors.
+    /// Parses and validates a config from TOML text; `path` names it in errors.
     pub fn from_toml(text: &str, path: &Path) -> Result<Self, DemError> {
-        let cfg: SceneConfig = toml::from_str(text).map_err(|e| DemError::Parse {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        cfg.validate()?;
+        let de = toml::Deserializer::new(text);
+        let cfg: SceneConfig = serde_path_to_error::deserialize(de)
+            .map_err(|e| parse_error(text, path, &e.path().to_string(), e.inner()))?;
+        cfg.validate().map_err(|e| e.in_file(path))?;
         Ok(cfg)
     }
 
-    /// Reads and validates a config file.
+    /// Reads and validates a config file (a file that cannot be read is bad input too).
     pub fn load(path: &Path) -> Result<Self, DemError> {
-        let text = std::fs::read_to_string(path).map_err(|e| DemError::io(path, e))?;
+        let bytes = std::fs::read(path).map_err(|e| DemError::Parse {
+            path: path.to_path_buf(),
+            field: None,
+            message: format!("cannot read the config: {e}"),
+        })?;
+        let text = String::from_utf8(bytes).map_err(|e| DemError::Parse {
+            path: path.to_path_buf(),
+            field: None,
+            message: format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
+        })?;
         Self::from_toml(&text, path)
     }
 
@@ -180,44 +325,136 @@ impl SceneConfig {
         self.dt.unwrap_or_else(|| default_dt(&self.params(), D_MIN))
     }
 
-    /// Checks every field against its allowed range.
+    /// Checks every field against its allowed range (see [`allowed_range`]).
     pub fn validate(&self) -> Result<(), DemError> {
+        let range = |field: &str| allowed_range(field).unwrap_or("see the docs");
         let finite_pos = |field: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(DemError::config(field, v, "a finite number > 0"))
+                Err(DemError::config(field, v, range(field)))
             }
         };
         if self.dim != 2 && self.dim != 3 {
-            return Err(DemError::config("dim", self.dim, "2 or 3"));
+            return Err(DemError::config("dim", self.dim, range("dim")));
         }
-        if !(self.width.is_finite() && self.width >= 2.0 && self.width <= 10_000.0) {
-            return Err(DemError::config("width", self.width, "2 <= w <= 10000 [d]"));
+        if !(self.width.is_finite() && self.width >= 2.0 && self.width <= MAX_WIDTH) {
+            return Err(DemError::config("width", self.width, range("width")));
         }
-        if !(self.release_height.is_finite() && self.release_height >= 1.0) {
+        if !(self.release_height.is_finite()
+            && self.release_height >= 1.0
+            && self.release_height <= MAX_RELEASE_HEIGHT)
+        {
             return Err(DemError::config(
                 "release_height",
                 self.release_height,
-                "a finite H >= 1 [d]",
+                range("release_height"),
             ));
         }
-        finite_pos("feed_interval", self.feed_interval)?;
-        finite_pos("duration", self.duration)?;
-        finite_pos("sample_dt", self.sample_dt)?;
-        if !(self.warmup.is_finite() && self.warmup >= 0.0) {
+        let params = self.params();
+        params.validate("contact.")?;
+        let tc = shortest_collision_time(&params, D_MIN);
+        if !(tc.is_finite() && tc > 0.0) {
             return Err(DemError::config(
-                "warmup",
-                self.warmup,
-                "a finite number >= 0",
+                "contact",
+                format!("{params:?}"),
+                format!(
+                    "constants whose collision time of two {D_MIN} d grains is finite and > 0 \
+                     (it is {tc})"
+                ),
+            ));
+        }
+        let dt = self.nominal_dt();
+        if self.unchecked_dt {
+            finite_pos("dt", dt)?;
+        } else {
+            validate_dt(&params, D_MIN, dt, "dt")?;
+        }
+        if !(self.feed_interval.is_finite() && self.feed_interval >= dt) {
+            return Err(DemError::config(
+                "feed_interval",
+                self.feed_interval,
+                format!("a finite T >= dt = {dt:.4e} (one grain per step at most) [sqrt(d/g)]"),
+            ));
+        }
+        finite_pos("sample_dt", self.sample_dt)?;
+        if self.sample_dt < dt {
+            return Err(DemError::config(
+                "sample_dt",
+                self.sample_dt,
+                format!(">= dt = {dt:.4e} [sqrt(d/g)]"),
+            ));
+        }
+        if !(self.duration.is_finite() && self.duration >= self.sample_dt) {
+            return Err(DemError::config(
+                "duration",
+                self.duration,
+                format!(
+                    "a finite duration >= sample_dt = {} (at least one sample) [sqrt(d/g)]",
+                    self.sample_dt
+                ),
+            ));
+        }
+        let samples = self.duration / self.sample_dt;
+        if samples > MAX_SAMPLES {
+            return Err(DemError::config(
+                "duration",
+                self.duration,
+                format!(
+                    "at most {MAX_SAMPLES:e} samples: duration <= {:e} at sample_dt = {} \
+                     [sqrt(d/g)]",
+                    MAX_SAMPLES * self.sample_dt,
+                    self.sample_dt
+                ),
+            ));
+        }
+        if !(self.warmup.is_finite() && self.warmup >= 0.0) {
+            return Err(DemError::config("warmup", self.warmup, range("warmup")));
+        }
+        let steps = (self.warmup + self.duration) / self.time_step();
+        if steps > MAX_STEPS {
+            let field = if self.warmup > self.duration {
+                "warmup"
+            } else {
+                "duration"
+            };
+            let value = if field == "warmup" {
+                self.warmup
+            } else {
+                self.duration
+            };
+            return Err(DemError::config(
+                field,
+                value,
+                format!(
+                    "warmup + duration <= {:e} (at most {MAX_STEPS:e} steps of dt = {:.4e}) \
+                     [sqrt(d/g)]",
+                    MAX_STEPS * self.time_step(),
+                    self.time_step()
+                ),
             ));
         }
         if !(self.ke_bin_width.is_finite() && self.ke_bin_width >= 0.0) {
             return Err(DemError::config(
                 "ke_bin_width",
                 self.ke_bin_width,
-                "a finite number >= 0 (0: no map)",
+                range("ke_bin_width"),
             ));
+        }
+        if self.ke_bin_width > 0.0 {
+            let bins = (self.width / self.ke_bin_width).ceil();
+            if bins > MAX_KE_BINS || bins * samples > MAX_KE_CELLS {
+                return Err(DemError::config(
+                    "ke_bin_width",
+                    self.ke_bin_width,
+                    format!(
+                        "0 (no map) or >= {:e} here: at most {MAX_KE_BINS:e} bins over w = {} \
+                         and {MAX_KE_CELLS:e} map cells over {samples:e} samples [d]",
+                        (self.width / MAX_KE_BINS).max(self.width * samples / MAX_KE_CELLS),
+                        self.width
+                    ),
+                ));
+            }
         }
         match self.feed {
             FeedPoint::Point { x } => {
@@ -225,7 +462,7 @@ impl SceneConfig {
                     return Err(DemError::config(
                         "feed.x",
                         x,
-                        format!("|x_f| <= w/2 = {}", 0.5 * self.width),
+                        format!("|x_f| <= w/2 = {} [d]", 0.5 * self.width),
                     ));
                 }
             }
@@ -237,31 +474,42 @@ impl SceneConfig {
                     return Err(DemError::config(
                         "feed.exclude_half_width",
                         exclude_half_width,
-                        format!("0 <= w_e < w/2 = {}", 0.5 * self.width),
+                        format!("0 <= w_e < w/2 = {} [d]", 0.5 * self.width),
                     ));
                 }
             }
         }
         let p = &self.pile;
-        if !(p.fill_angle_deg.is_finite() && p.fill_angle_deg > 0.0 && p.fill_angle_deg < 60.0) {
+        if !(p.fill_angle_deg.is_finite() && p.fill_angle_deg >= 0.0 && p.fill_angle_deg < 60.0) {
             return Err(DemError::config(
                 "pile.fill_angle_deg",
                 p.fill_angle_deg,
-                "0 < angle < 60 [degrees]",
+                range("pile.fill_angle_deg"),
             ));
         }
         finite_pos("pile.settle_speed", p.settle_speed)?;
-        finite_pos("pile.settle_max_time", p.settle_max_time)?;
-        self.sleep.validate()?;
-        let params = self.params();
-        params.validate("contact.")?;
-        validate_dt(&params, D_MIN, self.nominal_dt(), "dt")?;
-        if self.sample_dt < self.nominal_dt() {
+        if !(p.settle_max_time.is_finite()
+            && p.settle_max_time > 0.0
+            && p.settle_max_time <= MAX_SETTLE_TIME)
+        {
             return Err(DemError::config(
-                "sample_dt",
-                self.sample_dt,
-                format!(">= dt = {:.3e}", self.nominal_dt()),
+                "pile.settle_max_time",
+                p.settle_max_time,
+                range("pile.settle_max_time"),
             ));
+        }
+        self.sleep.validate()?;
+        if let Some(every) = self.checkpoint_every {
+            if !(every.is_finite() && every >= self.sample_dt) {
+                return Err(DemError::config(
+                    "checkpoint_every",
+                    every,
+                    format!(
+                        "a finite number >= sample_dt = {} [sqrt(d/g)]",
+                        self.sample_dt
+                    ),
+                ));
+            }
         }
         Ok(())
     }
@@ -285,7 +533,7 @@ mod tests {
         assert!(msg("width = 1.5\nduration = 10\n").contains("`width`"));
         assert!(msg("width = -3\nduration = 10\n").contains("2 <= w"));
         assert!(msg(&format!("{base}feed_interval = 0\n")).contains("`feed_interval`"));
-        assert!(msg(&format!("{base}feed_interval = -1\n")).contains("> 0"));
+        assert!(msg(&format!("{base}feed_interval = -1\n")).contains("T >= dt"));
         let m = msg(&format!("{base}dt = 0.01\n"));
         assert!(m.contains("`dt`") && m.contains("collision time"), "{m}");
         assert!(msg(&format!(
@@ -296,5 +544,38 @@ mod tests {
             "{base}[contact]\nk_n = 1e4\neta_n = 100\nk_t = 2e3\neta_t = 0\nmu = -1\n"
         ))
         .contains("contact.mu"));
+    }
+
+    /// Wrong types and unknown keys are one line naming the file, the dotted field, the value
+    /// and the allowed range.
+    #[test]
+    fn parse_errors_name_file_field_value_and_range() {
+        let e = parse("width = \"wide\"\nduration = 10\n").unwrap_err();
+        let m = e.to_string();
+        assert_eq!(e.field(), Some("width"));
+        for part in [
+            "test.toml",
+            "`width`",
+            "\"wide\"",
+            "line 1",
+            "2 <= w <= 10000",
+        ] {
+            assert!(m.contains(part), "{m} lacks {part}");
+        }
+        assert!(!m.contains('\n'), "{m}");
+        let e = parse("width = 12\nduration = 10\n[pile]\nfill_angle_deg = [1]\n").unwrap_err();
+        assert_eq!(e.field(), Some("pile.fill_angle_deg"), "{e}");
+        assert!(e.to_string().contains("0 <= angle < 60"), "{e}");
+        let e = parse("width = 12\nduration = 10\n[sleep]\nenabeld = true\n").unwrap_err();
+        assert_eq!(e.field(), Some("sleep.enabeld"), "{e}");
+        assert!(e.to_string().contains("enabled"), "{e}");
+        let e = parse("width = 12\n").unwrap_err();
+        assert!(e.to_string().contains("duration"), "{e}");
+        let e = parse("width = 12\nduration = 10\nseed = -1\n").unwrap_err();
+        assert_eq!(e.field(), Some("seed"), "{e}");
+        let e = parse("width = 12\nduration = 10\n").map(|c| c.validate());
+        assert!(matches!(e, Ok(Ok(()))));
+        let e = parse("width = 1\nduration = 10\n").unwrap_err();
+        assert!(e.to_string().starts_with("test.toml: "), "{e}");
     }
 }

@@ -158,6 +158,16 @@ impl<D: Dim> Grains<D> {
         self.id.iter().enumerate().map(|(i, &id)| (id, i)).collect()
     }
 
+    /// The id the next added grain gets (for state files: removed grains' ids are not reused).
+    pub fn next_id(&self) -> u32 {
+        self.next_id
+    }
+
+    /// Sets the id the next added grain gets (never below one past the largest id present).
+    pub fn set_next_id(&mut self, id: u32) {
+        self.next_id = self.next_id.max(id);
+    }
+
     /// The grains as records (for state files), in slot order.
     pub fn records(&self) -> Vec<GrainRecord<D>> {
         (0..self.len())

@@ -20,6 +20,14 @@
 //! The default time step is a fixed fraction of the shortest collision time in the scene (two
 //! grains of the smallest diameter, 0.8 d), from the exact solution of the contact ODE; see
 //! [`default_dt`].
+//!
+//! Guards: every [`GUARD_STEPS`] steps, and whenever [`World::check_guards`] is called (the
+//! scene does at every sample), the world is scanned for a non-finite position, velocity or spin
+//! and for a contact overlapping more than [`MAX_OVERLAP_FRACTION`] of a radius. The first
+//! violation is kept with its diagnostic (grains, time, overlap, speed, dt and the dt that would
+//! resolve it) and returned by [`World::check_guards`] as [`DemError::Unstable`]. The scan reads
+//! the state only, so it changes no result; it costs one pass over the grains and the listed
+//! pairs per [`GUARD_STEPS`] steps.
 
 use super::contact::{exact_collision, ContactParams};
 use super::dim::{Dim, Linear};
@@ -42,6 +50,16 @@ pub const MAX_DT_FRACTION: f64 = 0.2;
 
 /// Smallest grain diameter of the paper's scenes [d].
 pub const D_MIN: f64 = 0.8;
+
+/// Largest overlap a contact may reach before a guard stops the run, as a fraction of the smaller
+/// radius of the pair (of the grain's radius for a wall): 0.5. The paper's impacts stay well
+/// below: a grain falling H = 100 onto the pile (speed 14 sqrt(g d), k_n = 1e4) overlaps at most
+/// about 0.1 d, a quarter of a 0.4 d radius; at half a radius the contact law no longer describes
+/// two grains.
+pub const MAX_OVERLAP_FRACTION: f64 = 0.5;
+
+/// Steps between two guard scans inside [`World::step`].
+pub const GUARD_STEPS: u64 = 64;
 
 /// Contact time [sqrt(d/g)] of two free grains of diameter `d_min` under `p` (the shortest in a
 /// scene whose smallest grains have that diameter): masses d^3, reduced mass d^3 / 2.
@@ -140,6 +158,8 @@ pub struct World<D: Dim> {
     /// Who sleeps ([`crate::dem::sleep`]); also the list of grains the integrator moves.
     pub sleep: SleepState,
     forces_valid: bool,
+    /// The first guard violation found (see the module doc).
+    trip: Option<(f64, String)>,
 }
 
 /// Default neighbour-list skin [d].
@@ -162,6 +182,7 @@ impl<D: Dim> World<D> {
             skipped: 0,
             sleep: SleepState::default(),
             forces_valid: false,
+            trip: None,
         }
     }
 
@@ -282,6 +303,45 @@ impl<D: Dim> World<D> {
         self.t += self.dt;
         self.steps += 1;
         self.skipped += 1;
+    }
+
+    /// Whether the forces on the grains are those of the current state (false from a change of
+    /// grains or walls until the next step).
+    pub fn forces_valid(&self) -> bool {
+        self.forces_valid
+    }
+
+    /// The predicted end-of-step velocities and spins the last step left: with the forces on the
+    /// grains, what the next step continues from (for state files).
+    pub fn predicted(&self) -> (&[D::Vector], &[D::AngVector]) {
+        (&self.work.vp, &self.work.wp)
+    }
+
+    /// Continues from saved dynamics (state files), after [`World::set_grains`] and the walls,
+    /// wall contacts and sleep states: the forces, torques and contact counts now on the grains
+    /// are taken as those of the current state and `vp`, `wp` as the predicted velocities, and
+    /// the neighbour list is built now (carrying the preloaded histories). The next step then does
+    /// the same arithmetic as in the run that saved them, when that run also rebuilt its list at
+    /// the save ([`World::rebuild_neighbors`]). Panics if the lengths are not the grains' (state
+    /// files check them first).
+    pub fn resume(&mut self, vp: &[D::Vector], wp: &[D::AngVector]) {
+        let n = self.grains.len();
+        assert!(
+            vp.len() == n && wp.len() == n,
+            "saved dynamics of another size"
+        );
+        self.work.resize(n);
+        self.work.vp.copy_from_slice(vp);
+        self.work.wp.copy_from_slice(wp);
+        self.neighbors.build(&self.grains);
+        self.forces_valid = true;
+    }
+
+    /// Rebuilds the neighbour list now (carrying every contact history). The force sums do not
+    /// depend on when the list was built (only touching pairs contribute, in slot order), so this
+    /// changes no result; it makes the list the same as a resumed run's.
+    pub fn rebuild_neighbors(&mut self) {
+        self.neighbors.build(&self.grains);
     }
 
     /// The wall contact histories, as (wall index, grain id, Psi) of touching contacts.
@@ -412,23 +472,151 @@ impl<D: Dim> World<D> {
         }
         self.t += dt;
         self.steps += 1;
+        if self.steps.is_multiple_of(GUARD_STEPS) && self.trip.is_none() {
+            self.trip = self.guard_scan();
+        }
     }
 
     /// Fails if any position or velocity has become non-finite (an unresolved collision).
     pub fn check_finite(&self) -> Result<(), DemError> {
+        match self.non_finite() {
+            Some(message) => Err(DemError::Unstable { t: self.t, message }),
+            None => Ok(()),
+        }
+    }
+
+    /// The run-time guards (see the module doc): fails with the first violation found by a scan
+    /// inside [`World::step`] or by a scan now.
+    pub fn check_guards(&self) -> Result<(), DemError> {
+        match self.trip.clone().or_else(|| self.guard_scan()) {
+            Some((t, message)) => Err(DemError::Unstable { t, message }),
+            None => Ok(()),
+        }
+    }
+
+    /// The dt that resolves collisions at relative speed `speed` [sqrt(g d)] of grains of radius
+    /// `r` [d]: the default t_c / 50, and, when dt is already within the stability limit, at
+    /// most 2% of the radius travelled per step.
+    fn resolving_dt(&self, r: f64, speed: f64) -> f64 {
+        let by_tc = default_dt(&self.params, D_MIN);
+        let limit = MAX_DT_FRACTION * shortest_collision_time(&self.params, D_MIN);
+        if self.dt > limit || !(speed.is_finite() && speed > 0.0) {
+            by_tc
+        } else {
+            by_tc.min(0.02 * r / speed)
+        }
+    }
+
+    #[inline(never)]
+    fn non_finite(&self) -> Option<String> {
         let g = &self.grains;
-        for i in 0..g.len() {
-            if !(g.x[i].is_finite() && g.v[i].is_finite() && g.w[i].is_finite()) {
-                return Err(DemError::Unstable {
-                    t: self.t,
-                    message: format!(
-                        "grain id {} has a non-finite position or velocity (dt = {} too large?)",
-                        g.id[i], self.dt
-                    ),
-                });
+        let bad = (0..g.len()).find(|&i| {
+            !(g.x[i].norm2().is_finite()
+                && g.v[i].norm2().is_finite()
+                && g.w[i].norm2().is_finite())
+        })?;
+        Some(format!(
+            "grain {} has a non-finite (or overflowing) position, velocity or spin at step {} \
+             (x = {:?}, v = {:?}); dt = {:.4e}: a dt <= {:.4e} (t_c/{STEPS_PER_COLLISION}) \
+             would resolve the collisions",
+            g.id[bad],
+            self.steps,
+            g.x[bad],
+            g.v[bad],
+            self.dt,
+            default_dt(&self.params, D_MIN),
+        ))
+    }
+
+    #[inline(never)]
+    /// One guard pass: non-finite values, then the deepest grain-grain and grain-wall overlap
+    /// against [`MAX_OVERLAP_FRACTION`]. Returns the time and diagnostic of a violation.
+    fn guard_scan(&self) -> Option<(f64, String)> {
+        if let Some(message) = self.non_finite() {
+            return Some((self.t, message));
+        }
+        let g = &self.grains;
+        let n = g.len();
+        let nl = &self.neighbors;
+        // (fraction, overlap, slot i, slot j or None for a wall)
+        let mut worst: (f64, f64, usize, Option<usize>) = (0.0, 0.0, 0, None);
+        // The list indexes slots as of its build; after a removal (fewer grains) it is stale until
+        // the next step rebuilds it, and the scan inside that step covers the pairs.
+        if nl.start.len() == n + 1 && nl.x_at_build().len() == n {
+            for i in 0..n {
+                for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                    if !nl.state[k].touching {
+                        continue;
+                    }
+                    let j = nl.partner[k] as usize;
+                    let overlap = g.r[i] + g.r[j] - (g.x[j] - g.x[i]).norm();
+                    let frac = overlap / g.r[i].min(g.r[j]);
+                    if frac > worst.0 {
+                        worst = (frac, overlap, i, Some(j));
+                    }
+                }
             }
         }
-        Ok(())
+        for wall in &self.walls {
+            for i in 0..n {
+                if g.is_fixed(i) {
+                    continue;
+                }
+                if let Some(overlap) = wall.overlap(g.x[i], g.r[i]) {
+                    let frac = overlap / g.r[i];
+                    if frac > worst.0 {
+                        worst = (frac, overlap, i, None);
+                    }
+                }
+            }
+        }
+        let (frac, overlap, i, j) = worst;
+        if frac <= MAX_OVERLAP_FRACTION {
+            return None;
+        }
+        let pct = 100.0 * frac;
+        let limit = 100.0 * MAX_OVERLAP_FRACTION;
+        let dt = self.dt;
+        let message = match j {
+            Some(j) => {
+                let rel = (g.v[i] - g.v[j]).norm();
+                let (fast, speed) = if g.v[i].norm() >= g.v[j].norm() {
+                    (g.id[i], g.v[i].norm())
+                } else {
+                    (g.id[j], g.v[j].norm())
+                };
+                let r = g.r[i].min(g.r[j]);
+                format!(
+                    "grains {} and {} overlap by {overlap:.4} d = {pct:.0}% of the smaller radius \
+                     {r:.3} d (limit {limit:.0}%) at step {}; relative speed {rel:.4} sqrt(g d), \
+                     grain {fast} at {speed:.4} sqrt(g d); dt = {dt:.4e}: a dt <= {:.4e} would \
+                     resolve it (t_c/{STEPS_PER_COLLISION}, and at most 2% of the radius per step \
+                     at this speed); if dt is already that small, the impact is too fast for the \
+                     contact stiffness k_n = {}",
+                    g.id[i],
+                    g.id[j],
+                    self.steps,
+                    self.resolving_dt(r, rel),
+                    self.params.k_n,
+                )
+            }
+            None => {
+                let speed = g.v[i].norm();
+                format!(
+                    "grain {} overlaps a wall by {overlap:.4} d = {pct:.0}% of its radius {:.3} d \
+                     (limit {limit:.0}%) at step {}; speed {speed:.4} sqrt(g d); dt = {dt:.4e}: a \
+                     dt <= {:.4e} would resolve it (t_c/{STEPS_PER_COLLISION}, and at most 2% of \
+                     the radius per step at this speed); if dt is already that small, the impact \
+                     is too fast for the contact stiffness k_n = {}",
+                    g.id[i],
+                    g.r[i],
+                    self.steps,
+                    self.resolving_dt(g.r[i], speed),
+                    self.params.k_n,
+                )
+            }
+        };
+        Some((self.t, message))
     }
 
     /// The world's energy [m g d], computed from the current state.

@@ -121,6 +121,16 @@ impl<D: Dim> Scene<D> {
         self.rng.set_word_pos(pos);
     }
 
+    /// The feed point drawn for a release that waits for its point to clear, for state files.
+    pub fn pending_point(&self) -> Option<D::Vector> {
+        self.pending_point
+    }
+
+    /// Restores the waiting release's feed point.
+    pub fn set_pending_point(&mut self, p: Option<D::Vector>) {
+        self.pending_point = p;
+    }
+
     /// Draws a mobile grain diameter, uniform in (0.8, 1) [d].
     pub fn draw_diameter(&mut self) -> f64 {
         self.rng.random_range(DIAMETER_RANGE.0..DIAMETER_RANGE.1)
@@ -249,8 +259,9 @@ impl<D: Dim> Scene<D> {
     }
 
     /// Runs for `duration` [sqrt(d/g)], calling `sample` every `sample_dt` (at the first step whose
-    /// time reaches each sample time; the first sample after one interval). Checks for blow-up at
-    /// every sample. A still scene (all grains asleep) skips the steps until the next feed.
+    /// time reaches each sample time; the first sample after one interval). Checks the run-time
+    /// guards ([`World::check_guards`]) before every sample, so no sample sees a blown-up state. A
+    /// still scene (all grains asleep) skips the steps until the next feed.
     pub fn run(
         &mut self,
         duration: f64,
@@ -265,11 +276,11 @@ impl<D: Dim> Scene<D> {
             let to_sample = per_sample - s % per_sample;
             s += self.advance(to_sample.min(steps - s));
             if s.is_multiple_of(per_sample) {
-                self.world.check_finite()?;
+                self.world.check_guards()?;
                 sample(self);
             }
         }
-        self.world.check_finite()
+        self.world.check_guards()
     }
 
     /// Number of mobile grains.
@@ -447,7 +458,10 @@ pub fn build_scene<D: TableDim>(cfg: &SceneConfig) -> Result<Scene<D>, DemError>
     let mut scene = Scene::from_world(world, cfg.width, feeder, cfg.seed);
     scene.table_top = D::TABLE_TOP;
     scene.kill_height = D::KILL_HEIGHT;
-    D::fill_pile(&mut scene, &cfg.pile);
+    // fill_angle_deg = 0: no initial pile (an empty table).
+    if cfg.pile.fill_angle_deg > 0.0 {
+        D::fill_pile(&mut scene, &cfg.pile);
+    }
     settle(&mut scene, &cfg.pile)?;
     scene.world.t = 0.0;
     scene.world.steps = 0;

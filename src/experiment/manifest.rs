@@ -3,8 +3,9 @@
 //! The runner writes the manifest last, after every other file of the experiment directory, so a
 //! directory with a manifest is a complete run and one without is incomplete (the runner deletes
 //! an old manifest before it starts writing). [`verify`] re-hashes the files a manifest lists and
-//! reports missing and changed ones (which fail) and files the manifest does not list (which do
-//! not). Run-specific fields (wall time, threads, start time, task counts, git state) legitimately
+//! fails on missing and changed ones and on unlisted data files: every file in the directory but
+//! the manifest, hidden files (names beginning with `.`) and the temporary files of an interrupted
+//! atomic write, so a directory verifies only if it holds exactly what the run wrote. Run-specific fields (wall time, threads, start time, task counts, git state) legitimately
 //! differ between runs of the same outputs; [`Manifest::content_fingerprint`] covers only what
 //! must not differ: experiment, profile, config hash, seeds and every file's path and hash.
 
@@ -233,6 +234,12 @@ pub fn git_info(dir: &Path) -> (Option<String>, Option<bool>) {
     (Some(commit), dirty)
 }
 
+/// True if a relative path names a hidden file or lies in a hidden folder (a component beginning
+/// with `.`): not a data file of the run.
+fn is_hidden(rel: &str) -> bool {
+    rel.split('/').any(|c| c.starts_with('.'))
+}
+
 /// A changed file found by [`verify`].
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct ChangedFile {
@@ -249,13 +256,13 @@ pub struct ChangedFile {
 pub struct VerifyReport {
     /// The directory verified.
     pub dir: PathBuf,
-    /// True when nothing is missing or changed (unlisted files do not matter).
+    /// True when nothing is missing, changed or unlisted.
     pub ok: bool,
     /// Files the manifest lists that are not there.
     pub missing: Vec<String>,
     /// Files whose hash differs from the manifest.
     pub changed: Vec<ChangedFile>,
-    /// Files present but not listed (informational).
+    /// Data files present but not listed (hidden files and temporary files are not counted).
     pub unlisted: Vec<String>,
     /// How many listed files matched.
     pub matched: usize,
@@ -306,9 +313,9 @@ impl fmt::Display for VerifyReport {
     }
 }
 
-/// Re-hashes every file `<dir>/manifest.json` lists. Fails only if the manifest itself cannot be
-/// read; mismatches are in the report (use [`VerifyReport::into_result`] to turn them into an
-/// error).
+/// Re-hashes every file `<dir>/manifest.json` lists and looks for unlisted data files. Fails only
+/// if the manifest itself cannot be read; mismatches are in the report (use
+/// [`VerifyReport::into_result`] to turn them into an error).
 pub fn verify(dir: &Path) -> Result<VerifyReport> {
     let manifest = Manifest::read(dir)?;
     let mut missing = Vec::new();
@@ -338,13 +345,13 @@ pub fn verify(dir: &Path) -> Result<VerifyReport> {
             });
         }
     }
-    let unlisted = list_files(dir)?
+    let unlisted: Vec<String> = list_files(dir)?
         .into_iter()
-        .filter(|p| manifest.file(p).is_none())
+        .filter(|p| manifest.file(p).is_none() && !is_hidden(p))
         .collect();
     Ok(VerifyReport {
         dir: dir.to_path_buf(),
-        ok: missing.is_empty() && changed.is_empty(),
+        ok: missing.is_empty() && changed.is_empty() && unlisted.is_empty(),
         missing,
         changed,
         unlisted,
@@ -419,6 +426,35 @@ mod tests {
         assert!(text.contains("\"profile\": \"ci\""), "{text}");
         let back: Manifest = serde_json::from_str(&text).unwrap();
         assert_eq!(back, m);
+    }
+
+    /// A stray data file fails verification (exit 3), wherever it lies; hidden files and the
+    /// temporary files of an interrupted atomic write do not.
+    #[test]
+    fn verify_fails_on_unlisted_data_files_but_not_hidden_ones() {
+        let d =
+            std::env::temp_dir().join(format!("sandpile-manifest-unlisted-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(d.join("tasks")).unwrap();
+        std::fs::write(d.join("a.csv"), "x\n1\n").unwrap();
+        sample(file_records(&d, ["a.csv"]).unwrap())
+            .write(&d)
+            .unwrap();
+        assert!(verify(&d).unwrap().ok);
+        std::fs::write(d.join(".notes"), "hidden").unwrap();
+        std::fs::write(
+            d.join(format!(".a.csv{}1-1", super::super::atomic::TEMP_MARKER)),
+            "partial",
+        )
+        .unwrap();
+        assert!(verify(&d).unwrap().ok);
+        std::fs::write(d.join("tasks/stray.csv"), "1\n").unwrap();
+        let r = verify(&d).unwrap();
+        assert!(!r.ok);
+        assert_eq!(r.unlisted, vec!["tasks/stray.csv".to_string()]);
+        assert!(r.to_string().contains("unlisted  tasks/stray.csv"), "{r}");
+        assert_eq!(r.into_result().unwrap_err().exit_code(), 3);
+        std::fs::remove_dir_all(&d).unwrap();
     }
 
     #[test]

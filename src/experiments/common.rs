@@ -55,6 +55,8 @@ impl PileRun {
                 enabled: self.sleep,
                 ..Default::default()
             },
+            checkpoint_every: None,
+            unchecked_dt: false,
         };
         cfg.validate()
             .map_err(|e| ExperimentError::wrap("scene config", e))?;
