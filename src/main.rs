@@ -189,3 +189,40 @@ fn main() -> ExitCode {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use sandpile::experiment::ExperimentError;
+
+    /// A blow-up is exit 3 wherever it is raised: directly (`simulate`) or inside an experiment's
+    /// task (`run`, wrapped twice); a refused config is 2, an experiment's own codes stay.
+    #[test]
+    fn exit_codes() {
+        let blow = || DemError::Unstable {
+            t: 1.0,
+            message: "x".into(),
+        };
+        let direct: Box<dyn std::error::Error> = Box::new(blow());
+        assert_eq!(exit_code(direct.as_ref()), 3);
+        let task = ExperimentFailure(ExperimentError::TaskFailed {
+            key: "T=2/rep=0".into(),
+            source: Box::new(ExperimentError::wrap("pile run", blow())),
+        });
+        let boxed: Box<dyn std::error::Error> = Box::new(task);
+        assert_eq!(exit_code(boxed.as_ref()), 3);
+        let cfg: Box<dyn std::error::Error> = Box::new(DemError::config("width", 1, "w >= 2"));
+        assert_eq!(exit_code(cfg.as_ref()), 2);
+        let usage: Box<dyn std::error::Error> =
+            Box::new(ExperimentFailure(ExperimentError::MissingDependency {
+                experiment: "a".into(),
+                dependency: "b".into(),
+                profile: "ci".into(),
+                path: "x".into(),
+                reason: "absent".into(),
+            }));
+        assert_eq!(exit_code(usage.as_ref()), 4);
+        let other: Box<dyn std::error::Error> = "bad --dim".into();
+        assert_eq!(exit_code(other.as_ref()), 2);
+    }
+}

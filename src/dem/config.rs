@@ -149,8 +149,9 @@ pub const MAX_KE_CELLS: f64 = 1e9;
 pub const MAX_KE_BINS: f64 = 1e5;
 /// Widest table [d].
 pub const MAX_WIDTH: f64 = 10_000.0;
-/// Highest release height [d]: an impact from higher up (speed sqrt(2 H g) > 45) overlaps more
-/// than the guard allows under the paper's stiffness.
+/// Highest release height [d]. A 0.8 d grain falling H = 1000 (speed 44.7 sqrt(g d)) onto a fixed
+/// one overlaps it by at most 0.147 d = 37% of its radius under the paper's 2D constants
+/// (`sandpile collide --speed 44.7 --diameter 0.8`), within the run-time guard's half radius.
 pub const MAX_RELEASE_HEIGHT: f64 = 1000.0;
 /// Longest settling time of the initial pile [sqrt(d/g)].
 pub const MAX_SETTLE_TIME: f64 = 1e5;
@@ -171,7 +172,7 @@ pub fn allowed_range(field: &str) -> Option<&'static str> {
         "warmup" => "a number >= 0, finite [sqrt(d/g)]",
         "duration" => "a number, sample_dt <= duration, at most 1e8 samples [sqrt(d/g)]",
         "sample_dt" => "a number, dt <= sample_dt <= duration [sqrt(d/g)]",
-        "seed" => "an integer, 0 <= seed < 2^64",
+        "seed" => "an integer, 0 <= seed <= 2^63 - 1 (TOML integers are signed 64-bit)",
         "dt" => "a number, 0 < dt <= t_c/5 (t_c: shortest collision time) [sqrt(d/g)]",
         "contact" => "a table with k_n, eta_n, k_t, eta_t, mu",
         "contact.k_n" => "a finite number > 0 [m g / d]",
@@ -192,6 +193,43 @@ pub fn allowed_range(field: &str) -> Option<&'static str> {
         "unchecked_dt" => "true or false",
         _ => return None,
     })
+}
+
+/// The dotted key assigned on the line of byte `pos` of `text` (`key = ...` under the last
+/// `[table]` header above it), if that line is an assignment.
+fn key_at(text: &str, pos: usize) -> Option<String> {
+    let pos = pos.min(text.len());
+    let start = text[..pos].rfind('\n').map_or(0, |k| k + 1);
+    let line = text[start..].lines().next().unwrap_or("");
+    let (key, _) = line.split_once('=')?;
+    let key = key.trim();
+    let plain = |k: &str| {
+        !k.is_empty()
+            && k.chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.')
+    };
+    if !plain(key) {
+        return None;
+    }
+    let table = text[..start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('[') && l.ends_with(']') && !l.starts_with("[["))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    Some(match table {
+        Some(t) if plain(&t) => format!("{t}.{key}"),
+        _ => key.to_string(),
+    })
+}
+
+/// The text after `=` on the line of byte `pos`, trimmed and cut to 60 characters.
+fn rhs_at(text: &str, pos: usize) -> Option<String> {
+    let pos = pos.min(text.len());
+    let start = text[..pos].rfind('\n').map_or(0, |k| k + 1);
+    let line = text[start..].lines().next().unwrap_or("");
+    let v = line.split_once('=')?.1.trim();
+    (!v.is_empty()).then(|| v.chars().take(60).collect())
 }
 
 /// The one-line [`DemError::Parse`] of a TOML or serde error at `field` (a dotted path, "." for the
@@ -228,8 +266,30 @@ fn parse_error(text: &str, path: &Path, field: &str, err: &toml::de::Error) -> D
             None => "unknown field".to_string(),
         };
     }
-    if field.is_none() {
-        // A TOML syntax error: the span is not a value.
+    // A missing key: serde names it in the message; the path is the table it belongs in.
+    let missing = message
+        .strip_prefix("missing field `")
+        .and_then(|rest| rest.split('`').next())
+        .map(str::to_string);
+    let field = match (missing, field) {
+        (Some(key), Some(table)) => Some(format!("{table}.{key}")),
+        (Some(key), None) => Some(key),
+        (None, f) => f,
+    };
+    // A TOML syntax error on a `key = value` line: name the key (under its table header) and
+    // show the line's value.
+    let field = match (field, err.span()) {
+        (None, Some(span)) if !message.starts_with("missing field") => {
+            let key = key_at(text, span.start);
+            if key.is_some() {
+                value = rhs_at(text, span.start);
+            }
+            key
+        }
+        (f, _) => f,
+    };
+    if field.is_none() || message.starts_with("missing field") {
+        // A TOML syntax error or a missing key: the span is not a value.
         value = None;
     }
     let mut out = match &field {

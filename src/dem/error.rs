@@ -60,7 +60,7 @@ pub enum DemError {
     /// A run-time guard stopped the simulation: a non-finite value, or an overlap beyond
     /// [`crate::dem::integrate::MAX_OVERLAP_FRACTION`] of a radius (a time step too large for the
     /// collisions, or an impact too fast for the contact stiffness).
-    #[error("simulation stopped at t = {t}: {message}")]
+    #[error("simulation stopped at t = {t:.6}: {message}")]
     Unstable {
         /// Simulated time [sqrt(d/g)].
         t: f64,

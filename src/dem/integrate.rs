@@ -53,9 +53,11 @@ pub const D_MIN: f64 = 0.8;
 
 /// Largest overlap a contact may reach before a guard stops the run, as a fraction of the smaller
 /// radius of the pair (of the grain's radius for a wall): 0.5. The paper's impacts stay well
-/// below: a grain falling H = 100 onto the pile (speed 14 sqrt(g d), k_n = 1e4) overlaps at most
-/// about 0.1 d, a quarter of a 0.4 d radius; at half a radius the contact law no longer describes
-/// two grains.
+/// below: a 0.8 d grain falling H = 100 onto a fixed grain (speed 14.1 sqrt(g d), 2D constants)
+/// overlaps it by at most 0.046 d, 12% of its radius (`sandpile collide --speed 14.1 --diameter
+/// 0.8`); at half a radius the contact law no longer describes two grains. The check is
+/// sampled (every [`GUARD_STEPS`] steps and at every sample), so it stops every sustained
+/// excess (a blow-up, a grain sunk into another) and a transient one only if a check sees it.
 pub const MAX_OVERLAP_FRACTION: f64 = 0.5;
 
 /// Steps between two guard scans inside [`World::step`].
@@ -577,45 +579,50 @@ impl<D: Dim> World<D> {
         let pct = 100.0 * frac;
         let limit = 100.0 * MAX_OVERLAP_FRACTION;
         let dt = self.dt;
-        let message = match j {
+        let (what, r, speed, detail) = match j {
             Some(j) => {
                 let rel = (g.v[i] - g.v[j]).norm();
-                let (fast, speed) = if g.v[i].norm() >= g.v[j].norm() {
+                let (fast, v) = if g.v[i].norm() >= g.v[j].norm() {
                     (g.id[i], g.v[i].norm())
                 } else {
                     (g.id[j], g.v[j].norm())
                 };
-                let r = g.r[i].min(g.r[j]);
-                format!(
-                    "grains {} and {} overlap by {overlap:.4} d = {pct:.0}% of the smaller radius \
-                     {r:.3} d (limit {limit:.0}%) at step {}; relative speed {rel:.4} sqrt(g d), \
-                     grain {fast} at {speed:.4} sqrt(g d); dt = {dt:.4e}: a dt <= {:.4e} would \
-                     resolve it (t_c/{STEPS_PER_COLLISION}, and at most 2% of the radius per step \
-                     at this speed); if dt is already that small, the impact is too fast for the \
-                     contact stiffness k_n = {}",
-                    g.id[i],
-                    g.id[j],
-                    self.steps,
-                    self.resolving_dt(r, rel),
-                    self.params.k_n,
+                (
+                    format!("grains {} and {}", g.id[i], g.id[j]),
+                    g.r[i].min(g.r[j]),
+                    rel,
+                    format!("relative speed {rel:.4} sqrt(g d), grain {fast} at {v:.4} sqrt(g d)"),
                 )
             }
             None => {
-                let speed = g.v[i].norm();
-                format!(
-                    "grain {} overlaps a wall by {overlap:.4} d = {pct:.0}% of its radius {:.3} d \
-                     (limit {limit:.0}%) at step {}; speed {speed:.4} sqrt(g d); dt = {dt:.4e}: a \
-                     dt <= {:.4e} would resolve it (t_c/{STEPS_PER_COLLISION}, and at most 2% of \
-                     the radius per step at this speed); if dt is already that small, the impact \
-                     is too fast for the contact stiffness k_n = {}",
-                    g.id[i],
+                let v = g.v[i].norm();
+                (
+                    format!("grain {} and a wall", g.id[i]),
                     g.r[i],
-                    self.steps,
-                    self.resolving_dt(g.r[i], speed),
-                    self.params.k_n,
+                    v,
+                    format!("speed {v:.4} sqrt(g d)"),
                 )
             }
         };
+        let resolving = self.resolving_dt(r, speed);
+        let remedy = if dt > resolving {
+            format!(
+                "a dt <= {resolving:.4e} would resolve it (t_c/{STEPS_PER_COLLISION}, and at most \
+                 2% of the radius per step at this speed)"
+            )
+        } else {
+            format!(
+                "this dt already resolves collisions at this speed (a dt <= {resolving:.4e} \
+                 does): the impact is too fast for the contact stiffness k_n = {} (lower the \
+                 release height H or raise k_n)",
+                self.params.k_n
+            )
+        };
+        let message = format!(
+            "{what} overlap by {overlap:.4} d = {pct:.0}% of the radius {r:.3} d (limit \
+             {limit:.0}%) at step {}; {detail}; dt = {dt:.4e}: {remedy}",
+            self.steps
+        );
         Some((self.t, message))
     }
 
