@@ -514,7 +514,7 @@ fn run_with<D: Observed>(
             if let (Some(k), Some(dir)) = (every, &ck_dir) {
                 if progress.done % k == 0 && progress.done < total {
                     let wall = start.elapsed().as_secs_f64();
-                    write_checkpoint(&mut scene, cfg, dir, &mut progress, &records, width, wall)?;
+                    write_checkpoint(&mut scene, cfg, dir, &mut progress, records, width, wall)?;
                 }
             }
         }

@@ -298,9 +298,16 @@ fn random_config(rng: &mut ChaCha8Rng) -> String {
     let mut tables: std::collections::BTreeMap<&str, Vec<String>> = Default::default();
     for _ in 0..rng.random_range(1..5) {
         if rng.random_range(0..25) == 0 {
-            top.push(
-                ["= 3", "width", "[[x]]", "a.b.c = 1", "\u{0}"][rng.random_range(0..5)].into(),
-            );
+            let junk = [
+                "= 3",
+                "width",
+                "[[x]]",
+                "a.b.c = 1",
+                "\u{0}",
+                "ключ = 1",
+                "x = \"é",
+            ];
+            top.push(junk[rng.random_range(0..junk.len())].into());
             continue;
         }
         let field = FIELDS[rng.random_range(0..FIELDS.len())];

@@ -198,7 +198,7 @@ pub fn allowed_range(field: &str) -> Option<&'static str> {
 /// The dotted key assigned on the line of byte `pos` of `text` (`key = ...` under the last
 /// `[table]` header above it), if that line is an assignment.
 fn key_at(text: &str, pos: usize) -> Option<String> {
-    let pos = pos.min(text.len());
+    let pos = char_floor(text, pos);
     let start = text[..pos].rfind('\n').map_or(0, |k| k + 1);
     let line = text[start..].lines().next().unwrap_or("");
     let (key, _) = line.split_once('=')?;
@@ -223,9 +223,18 @@ fn key_at(text: &str, pos: usize) -> Option<String> {
     })
 }
 
+/// `pos` clamped to `text` and moved back to a character boundary (so slicing cannot panic).
+fn char_floor(text: &str, pos: usize) -> usize {
+    let mut pos = pos.min(text.len());
+    while !text.is_char_boundary(pos) {
+        pos -= 1;
+    }
+    pos
+}
+
 /// The text after `=` on the line of byte `pos`, trimmed and cut to 60 characters.
 fn rhs_at(text: &str, pos: usize) -> Option<String> {
-    let pos = pos.min(text.len());
+    let pos = char_floor(text, pos);
     let start = text[..pos].rfind('\n').map_or(0, |k| k + 1);
     let line = text[start..].lines().next().unwrap_or("");
     let v = line.split_once('=')?.1.trim();
@@ -239,9 +248,8 @@ fn parse_error(text: &str, path: &Path, field: &str, err: &toml::de::Error) -> D
     let mut value = None;
     let mut line = None;
     if let Some(span) = err.span() {
-        let start = span.start.min(text.len());
-        let l = text[..start].matches('\n').count() + 1;
-        line = Some(l);
+        let start = char_floor(text, span.start);
+        line = Some(text[..start].matches('\n').count() + 1);
         if let Some(v) = text.get(span.clone()) {
             let v = v.trim();
             if !v.is_empty() && !v.contains('\n') {
@@ -291,6 +299,10 @@ fn parse_error(text: &str, path: &Path, field: &str, err: &toml::de::Error) -> D
     if field.is_none() || message.starts_with("missing field") {
         // A TOML syntax error or a missing key: the span is not a value.
         value = None;
+    }
+    if message.starts_with("missing field") {
+        // The span is the enclosing table, not where the key should have been.
+        line = None;
     }
     let mut out = match &field {
         Some(f) => format!("field `{f}`"),

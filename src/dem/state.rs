@@ -354,7 +354,7 @@ impl<D: Dim> SceneState<D> {
         }
         for wall in &self.walls {
             let n = wall.normal.norm();
-            if !((n - 1.0).abs() < 1e-9) {
+            if n.is_nan() || (n - 1.0).abs() >= 1e-9 {
                 return Err(format!("a wall normal of length {n}"));
             }
         }
