@@ -65,6 +65,7 @@ fn run_list_verify_report_through_the_cli() {
         fresh: false,
         with_deps: true,
         shard: None,
+        deps_dir: None,
         no_progress: true,
     };
     let manifests = cli::run(&run_args, &reg).unwrap();

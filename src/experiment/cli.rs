@@ -28,12 +28,17 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 
-use super::context::Shard;
+use super::context::{Shard, TASKS_DIR};
+use super::cost::{calibrate, throughput_or_calibrate, throughput_path, Estimate, TaskSize};
 use super::error::{ExperimentError, Result};
 use super::manifest::{verify as verify_dir, Manifest, VerifyReport, MANIFEST_FILE};
 use super::profile::{experiments_dir, ExperimentConfig, Profile};
 use super::report::{build_report, experiment_dir, reports_root, ReportPaths};
-use super::runner::{run_experiment_with, Registry, RunOptions};
+use super::runner::{run_experiment_with, Experiment, Registry, RunOptions};
+use super::shard::{
+    merge as merge_shards, plan_experiment, render_make, render_sh, CostInfo, Layout, MergeReport,
+    PlanSpec,
+};
 
 /// `sandpile`: regenerate the figures and tables of Urabe's sandpile paper.
 #[derive(Debug, Parser)]
@@ -55,6 +60,15 @@ pub enum Command {
     Verify(VerifyArgs),
     /// Rebuild the HTML and Markdown report from existing outputs.
     Report(ReportArgs),
+    /// Print one command per independent shard of an experiment (parameter point x replica),
+    /// with the estimated cost; run them with make -j, GNU parallel or a Slurm job array.
+    Plan(PlanArgs),
+    /// Collect the shards' outputs and run the reduction: the same data and manifest as a
+    /// single-process run.
+    Merge(MergeArgs),
+    /// Measure this machine's throughput (grain-steps per second on one core) for cost
+    /// estimates.
+    Calibrate,
 }
 
 /// Arguments of `sandpile run`.
@@ -81,6 +95,72 @@ pub struct RunArgs {
     /// Compute only shard I of N of every task list, then stop (resume later without it).
     #[arg(long, value_name = "I/N")]
     pub shard: Option<Shard>,
+    /// Never show a progress bar.
+    #[arg(long)]
+    pub no_progress: bool,
+    /// Where the outputs of the experiments it reads are. Default: the parent of the output
+    /// directory (`sandpile plan` passes it to shards, whose directories are elsewhere).
+    #[arg(long, value_name = "DIR")]
+    pub deps_dir: Option<PathBuf>,
+}
+
+/// The output format of `sandpile plan`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlanFormat {
+    /// Shell lines, one command per shard (for sh, GNU parallel, a job array).
+    Sh,
+    /// A makefile: one target per shard, the default goal merges (`make -j N -f FILE`).
+    Make,
+}
+
+/// Arguments of `sandpile plan`.
+#[derive(Debug, Clone, Args)]
+pub struct PlanArgs {
+    /// Experiment name or make target.
+    pub name: String,
+    /// Profile.
+    #[arg(long, value_enum, default_value_t = Profile::Quick)]
+    pub profile: Profile,
+    /// The experiment's output directory (where `merge` assembles the run). Default: as for
+    /// `run`.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Number of shards (each computes every N-th task). Default: one per task.
+    #[arg(long, value_name = "N")]
+    pub shards: Option<usize>,
+    /// Let every shard write into the output directory itself instead of its own directory
+    /// OUT.shards/I/ (fine on one machine; avoid on file systems without file locks).
+    #[arg(long)]
+    pub shared: bool,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = PlanFormat::Sh)]
+    pub format: PlanFormat,
+    /// Worker threads per shard.
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    /// Cores the shards will share, for the wall-time estimate. Default: this machine's.
+    #[arg(long)]
+    pub cores: Option<usize>,
+}
+
+/// Arguments of `sandpile merge`.
+#[derive(Debug, Clone, Args)]
+pub struct MergeArgs {
+    /// Experiment name or make target.
+    pub name: String,
+    /// Profile.
+    #[arg(long, value_enum, default_value_t = Profile::Quick)]
+    pub profile: Profile,
+    /// The experiment's output directory. Default: as for `run`.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Shard directories (or directories holding them) to collect from; repeatable. Default:
+    /// OUT.shards/ (and the tasks already in OUT).
+    #[arg(long, value_name = "DIR")]
+    pub from: Vec<PathBuf>,
+    /// Worker threads for the reduction. Default: RAYON_NUM_THREADS, else one per core.
+    #[arg(long)]
+    pub threads: Option<usize>,
     /// Never show a progress bar.
     #[arg(long)]
     pub no_progress: bool,
@@ -162,7 +242,10 @@ pub fn run(args: &RunArgs, registry: &Registry) -> Result<Vec<Manifest>> {
         opts.fresh = args.fresh && is_target;
         opts.shard = args.shard;
         opts.progress = !args.no_progress;
-        opts.deps_dir = Some(parent.clone());
+        opts.deps_dir = Some(args.deps_dir.clone().unwrap_or_else(|| parent.clone()));
+        if args.profile == Profile::Paper && args.shard.is_none() {
+            print_estimate(e, &opts);
+        }
         eprintln!(
             "running {} ({}) at profile {} into {}",
             e.name(),
@@ -173,6 +256,125 @@ pub fn run(args: &RunArgs, registry: &Registry) -> Result<Vec<Manifest>> {
         manifests.push(run_experiment_with(e, &opts)?);
     }
     Ok(manifests)
+}
+
+/// Cores for wall-time estimates: `threads` if given, else this machine's.
+fn cores(threads: Option<usize>) -> usize {
+    threads
+        .filter(|&t| t > 0)
+        .or_else(|| std::thread::available_parallelism().ok().map(|n| n.get()))
+        .unwrap_or(1)
+}
+
+/// Prints the estimated cost of running `exp` as `opts` says, before it starts (or why there is
+/// no estimate).
+fn print_estimate(exp: &dyn Experiment, opts: &RunOptions) {
+    let outcome = plan_experiment(exp, opts).and_then(|plan| {
+        let t = throughput_or_calibrate()?;
+        Ok((plan, t))
+    });
+    match outcome {
+        Ok((plan, t)) if !plan.tasks.is_empty() => {
+            let mut sizes = plan.sizes();
+            // Tasks already cached cost nothing.
+            let cached = plan
+                .tasks
+                .iter()
+                .zip(sizes.iter_mut())
+                .filter(|(task, _)| opts.out_dir.join(TASKS_DIR).join(&task.file).is_file())
+                .map(|(_, size)| *size = Some(TaskSize { grains: 0.0, steps: 0.0, sleep: false }))
+                .count();
+            let e = Estimate::of(&sizes, &t);
+            eprintln!(
+                "[{}] estimated cost: {}{}; throughput {}",
+                exp.name(),
+                e.describe(cores(opts.threads)),
+                if cached > 0 {
+                    format!(" ({cached} task(s) already cached, counted as free)")
+                } else {
+                    String::new()
+                },
+                t.describe()
+            );
+        }
+        Ok(_) => {}
+        Err(err) => eprintln!("[{}] no cost estimate: {err}", exp.name()),
+    }
+}
+
+/// The absolute form of `p` (relative to the current directory).
+fn absolute(p: &std::path::Path) -> Result<PathBuf> {
+    std::path::absolute(p).map_err(|e| ExperimentError::io(p, e))
+}
+
+/// `sandpile plan`: the experiment's shard commands (see [`super::shard`]).
+pub fn plan(args: &PlanArgs, registry: &Registry) -> Result<String> {
+    let exp = registry.get(&args.name)?;
+    let out = absolute(
+        &args
+            .out
+            .clone()
+            .unwrap_or_else(|| default_out_dir(args.profile, exp.name())),
+    )?;
+    let deps_dir = out
+        .parent()
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/"));
+    let mut opts = RunOptions::new(args.profile, out.clone());
+    opts.deps_dir = Some(deps_dir.clone());
+    let plan = plan_experiment(exp, &opts)?;
+    if args.threads == 0 {
+        return Err(ExperimentError::Usage(
+            "--threads must be at least 1".to_string(),
+        ));
+    }
+    let program = std::env::current_exe()
+        .map_err(|e| ExperimentError::Usage(format!("cannot find this program's path: {e}")))?;
+    let spec = PlanSpec {
+        program,
+        out_dir: out,
+        deps_dir,
+        shards: args.shards,
+        layout: if args.shared {
+            Layout::Shared
+        } else {
+            Layout::Separate
+        },
+        threads: args.threads,
+        experiments_dir: std::env::var_os("SANDPILE_EXPERIMENTS_DIR")
+            .map(|_| experiments_dir())
+            .map(|d| absolute(&d))
+            .transpose()?,
+    };
+    let cost = if plan.tasks.is_empty() {
+        CostInfo::Unknown("no tasks".to_string())
+    } else {
+        match throughput_or_calibrate() {
+            Ok(throughput) => CostInfo::Known {
+                throughput,
+                cores: cores(args.cores),
+            },
+            Err(e) => CostInfo::Unknown(e.to_string()),
+        }
+    };
+    let text = match args.format {
+        PlanFormat::Sh => render_sh(&plan, &spec, &cost)?,
+        PlanFormat::Make => render_make(&plan, &spec, &cost)?,
+    };
+    Ok(text.trim_end().to_string())
+}
+
+/// `sandpile merge`: collects the shards and runs the reduction (see [`super::shard::merge`]).
+pub fn merge(args: &MergeArgs, registry: &Registry) -> Result<MergeReport> {
+    let exp = registry.get(&args.name)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| default_out_dir(args.profile, exp.name()));
+    let mut opts = RunOptions::new(args.profile, out);
+    opts.threads = args.threads;
+    opts.progress = !args.no_progress;
+    merge_shards(exp, &opts, &args.from)
 }
 
 /// `sandpile list`: one line per experiment: target, name, status at the profile, title,
@@ -293,6 +495,32 @@ pub fn dispatch(cli: &Cli, registry: &Registry) -> Result<String> {
                 .join("\n"))
         }
         Command::List(a) => Ok(list(a, registry)),
+        Command::Plan(a) => plan(a, registry),
+        Command::Merge(a) => {
+            let r = merge(a, registry)?;
+            let m = &r.manifest;
+            Ok(format!(
+                "{}: merged {} task(s) ({} copied from {} shard director{}, {} already in place); \
+                 {} files, fingerprint {}",
+                m.experiment,
+                r.tasks,
+                r.copied,
+                r.sources.len(),
+                if r.sources.len() == 1 { "y" } else { "ies" },
+                r.in_place,
+                m.files.len(),
+                &m.content_fingerprint()[..16]
+            ))
+        }
+        Command::Calibrate => {
+            let t = calibrate()?;
+            Ok(format!(
+                "{:.4e} grain-steps/s per core ({:.1} s of wall time); recorded in {}",
+                t.grain_steps_per_s,
+                t.wall_s,
+                throughput_path().display()
+            ))
+        }
         Command::Verify(a) => Ok(verify(a)?
             .iter()
             .map(|r| r.to_string())

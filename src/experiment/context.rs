@@ -38,11 +38,13 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use super::atomic::{is_temp_file_name, remove_stale_temp_files, sha256_hex, write_atomic};
+use super::cost::TaskSize;
 use super::error::{BoxError, ExperimentError, Result};
 use super::manifest::{DependencyRecord, Manifest, SeedRecord, MANIFEST_FILE};
 use super::profile::{ExperimentConfig, Profile};
 use super::result::{ResultDoc, RESULT_FILE};
 use super::seed::derive_seed;
+use super::shard::{PlanEnd, PlannedTask};
 use super::table::Table;
 
 /// The directory of task caches inside an experiment directory.
@@ -63,6 +65,9 @@ pub struct Task<D = ()> {
     pub replica: u64,
     /// Whatever the task function needs beyond key, point and seed.
     pub data: D,
+    /// The work the task asks of the engine, for cost estimates ([`super::cost`]); `None`:
+    /// unknown (not counted).
+    pub size: Option<TaskSize>,
 }
 
 impl Task<()> {
@@ -81,7 +86,14 @@ impl<D> Task<D> {
             point,
             replica,
             data,
+            size: None,
         }
+    }
+
+    /// Declares the task's size for cost estimates (builder); see [`super::cost::scene_size`].
+    pub fn sized(mut self, size: TaskSize) -> Self {
+        self.size = Some(size);
+        self
     }
 
     /// Replaces the key (builder).
@@ -163,14 +175,57 @@ impl std::str::FromStr for Shard {
     }
 }
 
+/// What `tasks/cache-stamp.json` holds: the task caches beside it were computed by this
+/// experiment, profile, config, package version and `cache_version`.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-struct CacheStamp {
+pub(crate) struct CacheStamp {
     experiment: String,
     profile: Profile,
     config_sha256: String,
     package_version: String,
     cache_version: u32,
 }
+
+impl CacheStamp {
+    /// The stamp of a run of `experiment` at `profile` with `config`.
+    pub(crate) fn new(
+        experiment: &str,
+        profile: Profile,
+        config: &ExperimentConfig,
+        cache_version: u32,
+    ) -> Self {
+        CacheStamp {
+            experiment: experiment.to_string(),
+            profile,
+            config_sha256: config.profile_sha256.clone(),
+            package_version: env!("CARGO_PKG_VERSION").to_string(),
+            cache_version,
+        }
+    }
+
+    /// The stamp in `<out_dir>/tasks/cache-stamp.json`, if readable.
+    pub(crate) fn read(out_dir: &Path) -> Option<Self> {
+        std::fs::read_to_string(out_dir.join(CACHE_STAMP_FILE))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+    }
+
+    /// Writes the stamp to `<out_dir>/tasks/cache-stamp.json` atomically.
+    pub(crate) fn write(&self, out_dir: &Path) -> Result<()> {
+        let path = out_dir.join(CACHE_STAMP_FILE);
+        let mut text = serde_json::to_string_pretty(self).map_err(|e| ExperimentError::Serde {
+            action: "serialise",
+            what: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        text.push('\n');
+        write_atomic(&path, text.as_bytes())
+    }
+}
+
+/// The message of the error that stops an experiment being planned (the runner recognises a
+/// stop by [`RunContext`]'s record, not by this text).
+const PLAN_STOP: &str = "planning stops here (no task is run while planning)";
 
 /// Settings the runner passes to a context (see `runner::RunOptions`).
 pub(crate) struct ContextSetup {
@@ -186,6 +241,9 @@ pub(crate) struct ContextSetup {
     pub progress: bool,
     pub shard: Option<Shard>,
     pub fresh: bool,
+    /// Plan only: record the first task list and stop before any output (see
+    /// [`super::shard::plan_experiment`]).
+    pub plan: bool,
 }
 
 /// The run-time services of one experiment run. See the module documentation.
@@ -198,6 +256,8 @@ pub struct RunContext {
     task_files_seen: HashMap<String, String>,
     stamp_checked: bool,
     prepared: bool,
+    pub(crate) planned: Vec<PlannedTask>,
+    pub(crate) plan_end: Option<PlanEnd>,
     pub(crate) tasks_total: usize,
     pub(crate) tasks_cached: usize,
     pub(crate) tasks_computed: usize,
@@ -214,6 +274,8 @@ impl RunContext {
             task_files_seen: HashMap::new(),
             stamp_checked: false,
             prepared: false,
+            planned: Vec::new(),
+            plan_end: None,
             tasks_total: 0,
             tasks_cached: 0,
             tasks_computed: 0,
@@ -360,6 +422,24 @@ impl RunContext {
         for t in &tasks {
             self.seed(&t.point, t.replica);
         }
+        if self.setup.plan {
+            let experiment = self.setup.experiment;
+            self.planned = tasks
+                .iter()
+                .zip(names)
+                .enumerate()
+                .map(|(index, (t, file))| PlannedTask {
+                    index,
+                    key: t.key.clone(),
+                    point: t.point.clone(),
+                    replica: t.replica,
+                    seed: derive_seed(experiment, &t.point, t.replica),
+                    file,
+                    size: t.size,
+                })
+                .collect();
+            return Err(self.stop_planning(PlanEnd::TaskList));
+        }
         self.prepare_output()?;
         self.check_cache_stamp()?;
 
@@ -371,8 +451,10 @@ impl RunContext {
             .iter()
             .map(|nm| tasks_dir.join(nm).is_file())
             .collect();
+        // A shard computes (or finds cached) its own tasks only: it hands no table to the
+        // reduction, so reading other shards' caches would be wasted work.
         let selected: Vec<bool> = (0..n)
-            .map(|i| cached[i] || shard.is_none_or(|s| i % s.count == s.index))
+            .map(|i| shard.is_none_or(|s| i % s.count == s.index))
             .collect();
         let n_selected = selected.iter().filter(|&&s| s).count();
 
@@ -391,7 +473,7 @@ impl RunContext {
         let pool = Arc::clone(&self.setup.pool);
         let mut first_err: Option<ExperimentError> = None;
         let mut n_failed = 0;
-        let mut n_skipped = 0;
+        let n_skipped = (0..n).filter(|&i| !selected[i] && !cached[i]).count();
         let mut start = 0;
         while start < n {
             let end = (start + chunk.max(1)).min(n);
@@ -412,7 +494,7 @@ impl RunContext {
             for (offset, r) in outcome.into_iter().enumerate() {
                 let index = start + offset;
                 match r {
-                    None => n_skipped += 1,
+                    None => {}
                     Some(Ok((table, was_cached))) => {
                         self.written.insert(format!("{TASKS_DIR}/{}", names[index]));
                         if was_cached {
@@ -451,7 +533,7 @@ impl RunContext {
                 experiment: experiment.to_string(),
                 index: s.index,
                 count: s.count,
-                computed: n - n_skipped,
+                computed: n_selected,
                 remaining: n_skipped,
             });
         }
@@ -460,18 +542,28 @@ impl RunContext {
 
     /// Before the first output: create the directory, delete the old manifest (the directory
     /// now counts as incomplete), remove stale temporary files, and with `fresh` the caches.
+    ///
+    /// Shards may share one output directory and run at the same time, so a sharded run leaves
+    /// temporary files alone (they may be another shard's writes in flight) and does not mind the
+    /// old manifest vanishing under it. While planning, the first output stops the experiment.
     pub(crate) fn prepare_output(&mut self) -> Result<()> {
         if self.prepared {
             return Ok(());
         }
+        if self.setup.plan {
+            return Err(self.stop_planning(PlanEnd::Output));
+        }
         let out = &self.setup.out_dir;
         std::fs::create_dir_all(out).map_err(|e| ExperimentError::io(out, e))?;
         let old_manifest = out.join(MANIFEST_FILE);
-        if old_manifest.exists() {
-            std::fs::remove_file(&old_manifest)
-                .map_err(|e| ExperimentError::io(&old_manifest, e))?;
+        match std::fs::remove_file(&old_manifest) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(ExperimentError::io(&old_manifest, e)),
         }
-        remove_stale_temp_files(out)?;
+        if self.setup.shard.is_none() {
+            remove_stale_temp_files(out)?;
+        }
         if self.setup.fresh {
             clear_task_caches(out)?;
         }
@@ -479,21 +571,24 @@ impl RunContext {
         Ok(())
     }
 
+    /// Compares the cache stamp with this run's and on a difference deletes the caches and
+    /// writes the new stamp. Holds a lock on the `tasks/` directory meanwhile (where the platform
+    /// has one), so that shards starting together in one directory cannot delete each other's
+    /// first results.
     fn check_cache_stamp(&mut self) -> Result<()> {
         if self.stamp_checked {
             return Ok(());
         }
-        let stamp = CacheStamp {
-            experiment: self.setup.experiment.to_string(),
-            profile: self.setup.profile,
-            config_sha256: self.setup.config.profile_sha256.clone(),
-            package_version: env!("CARGO_PKG_VERSION").to_string(),
-            cache_version: self.setup.cache_version,
-        };
-        let path = self.setup.out_dir.join(CACHE_STAMP_FILE);
-        let old: Option<CacheStamp> = std::fs::read_to_string(&path)
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok());
+        let stamp = CacheStamp::new(
+            self.setup.experiment,
+            self.setup.profile,
+            &self.setup.config,
+            self.setup.cache_version,
+        );
+        let tasks_dir = self.setup.out_dir.join(TASKS_DIR);
+        std::fs::create_dir_all(&tasks_dir).map_err(|e| ExperimentError::io(&tasks_dir, e))?;
+        let lock = std::fs::File::open(&tasks_dir).ok().filter(|f| f.lock().is_ok());
+        let old = CacheStamp::read(&self.setup.out_dir);
         if old.as_ref() != Some(&stamp) {
             let removed = clear_task_caches(&self.setup.out_dir)?;
             if removed > 0 {
@@ -502,18 +597,20 @@ impl RunContext {
                      cache_version"
                 ));
             }
-            let mut text =
-                serde_json::to_string_pretty(&stamp).map_err(|e| ExperimentError::Serde {
-                    action: "serialise",
-                    what: path.display().to_string(),
-                    message: e.to_string(),
-                })?;
-            text.push('\n');
-            write_atomic(&path, text.as_bytes())?;
+            stamp.write(&self.setup.out_dir)?;
         }
+        drop(lock);
         self.written.insert(CACHE_STAMP_FILE.to_string());
         self.stamp_checked = true;
         Ok(())
+    }
+
+    /// Records where planning stopped and returns the error that unwinds the experiment.
+    fn stop_planning(&mut self, end: PlanEnd) -> ExperimentError {
+        if self.plan_end.is_none() {
+            self.plan_end = Some(end);
+        }
+        ExperimentError::Usage(PLAN_STOP.to_string())
     }
 
     /// Checks a relative output path and returns it joined to the output directory.
@@ -597,7 +694,18 @@ impl RunContext {
 
     /// Reads `rel` from dependency `name`, checking that the dependency is declared, completed
     /// (has a manifest) at this profile, and that the file is unmodified since.
+    /// While planning, a dependency that is not there yet stops the plan (which then names the
+    /// dependency to run first).
     fn read_dependency_bytes(&mut self, name: &str, rel: &str) -> Result<Vec<u8>> {
+        match self.read_dependency_bytes_checked(name, rel) {
+            Err(ExperimentError::MissingDependency { .. }) if self.setup.plan => {
+                Err(self.stop_planning(PlanEnd::Dependency(name.to_string())))
+            }
+            r => r,
+        }
+    }
+
+    fn read_dependency_bytes_checked(&mut self, name: &str, rel: &str) -> Result<Vec<u8>> {
         if !self.setup.depends_on.contains(&name) {
             return Err(ExperimentError::Usage(format!(
                 "experiment `{}` reads outputs of `{name}` but does not list it in depends_on()",

@@ -73,6 +73,7 @@
 pub mod atomic;
 pub mod cli;
 pub mod context;
+pub mod cost;
 pub mod error;
 pub mod golden;
 pub mod manifest;
@@ -82,9 +83,11 @@ pub mod report;
 pub mod result;
 pub mod runner;
 pub mod seed;
+pub mod shard;
 pub mod table;
 
 pub use context::{RunContext, Shard, Task, TaskInput};
+pub use cost::{scene_size, Estimate, TaskSize, Throughput};
 pub use error::ExperimentError;
 pub use manifest::{verify, Manifest, VerifyReport};
 pub use profile::{experiments_dir, ExperimentConfig, Profile};
@@ -92,4 +95,5 @@ pub use report::{build_report, reports_root};
 pub use result::{Comparison, ResultDoc};
 pub use runner::{run_experiment, run_experiment_with, Experiment, Registry, RunOptions};
 pub use seed::derive_seed;
+pub use shard::{merge, plan_experiment, Plan, PlannedTask};
 pub use table::{Column, Table};

@@ -21,6 +21,7 @@ use std::sync::Arc;
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use super::context::{ContextSetup, RunContext, Shard};
+use super::shard::PlanEnd;
 use super::error::{ExperimentError, Result};
 use super::manifest::{file_records, git_info, list_files, Manifest, MANIFEST_SCHEMA};
 use super::profile::{experiments_dir, ExperimentConfig, Profile};
@@ -113,23 +114,20 @@ pub fn check_name(name: &str) -> Result<()> {
     Ok(())
 }
 
-/// Runs `exp` as `opts` says; returns the manifest written. See the module documentation.
-pub fn run_experiment_with(exp: &dyn Experiment, opts: &RunOptions) -> Result<Manifest> {
-    let start = Instant::now();
-    let started_utc = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .ok()
-        .map(|d| d.as_secs());
+/// Loads the config and builds the pool and the context of one run (or, with `plan`, of a
+/// planning pass: see [`crate::experiment::shard::plan_experiment`]).
+fn make_context(
+    exp: &dyn Experiment,
+    opts: &RunOptions,
+    plan: bool,
+) -> Result<(RunContext, Arc<rayon::ThreadPool>)> {
     let name = exp.name();
     check_name(name)?;
-
     let cfg_dir = opts.experiments_dir.clone().unwrap_or_else(experiments_dir);
     let config = ExperimentConfig::load(&cfg_dir, name, opts.profile)?;
-
     let out = &opts.out_dir;
-
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.threads.unwrap_or(0))
+        .num_threads(if plan { 1 } else { opts.threads.unwrap_or(0) })
         .thread_name(|i| format!("sandpile-task-{i}"))
         .build()
         .map_err(|e| ExperimentError::Usage(format!("cannot build a thread pool: {e}")))?;
@@ -139,12 +137,7 @@ pub fn run_experiment_with(exp: &dyn Experiment, opts: &RunOptions) -> Result<Ma
             .map(Path::to_path_buf)
             .unwrap_or_else(|| PathBuf::from("."))
     });
-    let config_file = display_config_path(&config.file);
-    let config_profile_text = config.profile_text.clone();
-    let config_sha256 = config.profile_sha256.clone();
-    let config_file_sha256 = config.file_sha256.clone();
-
-    let mut ctx = RunContext::new(ContextSetup {
+    let ctx = RunContext::new(ContextSetup {
         experiment: name,
         title: exp.title(),
         depends_on: exp.depends_on(),
@@ -155,9 +148,42 @@ pub fn run_experiment_with(exp: &dyn Experiment, opts: &RunOptions) -> Result<Ma
         config,
         pool: Arc::clone(&pool),
         progress: opts.progress,
-        shard: opts.shard,
-        fresh: opts.fresh,
+        shard: if plan { None } else { opts.shard },
+        fresh: opts.fresh && !plan,
+        plan,
     });
+    Ok((ctx, pool))
+}
+
+/// Runs `exp` as `opts` says up to its first task list without running a task or touching the
+/// output directory; returns the context holding what was recorded (the planned tasks, where
+/// planning stopped, the config).
+pub(crate) fn plan_context(exp: &dyn Experiment, opts: &RunOptions) -> Result<RunContext> {
+    let (mut ctx, pool) = make_context(exp, opts, true)?;
+    let outcome = pool.install(|| exp.run(&mut ctx));
+    match (outcome, &ctx.plan_end) {
+        (_, Some(_)) => {}
+        (Ok(()), None) => ctx.plan_end = Some(PlanEnd::Finished),
+        (Err(e), None) => return Err(e),
+    }
+    Ok(ctx)
+}
+
+/// Runs `exp` as `opts` says; returns the manifest written. See the module documentation.
+pub fn run_experiment_with(exp: &dyn Experiment, opts: &RunOptions) -> Result<Manifest> {
+    let start = Instant::now();
+    let started_utc = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .ok()
+        .map(|d| d.as_secs());
+    let name = exp.name();
+    let out = &opts.out_dir;
+    let (mut ctx, pool) = make_context(exp, opts, false)?;
+    let config = ctx.config();
+    let config_file = display_config_path(&config.file);
+    let config_profile_text = config.profile_text.clone();
+    let config_sha256 = config.profile_sha256.clone();
+    let config_file_sha256 = config.file_sha256.clone();
     pool.install(|| exp.run(&mut ctx))?;
     ctx.prepare_output()?;
 

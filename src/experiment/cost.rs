@@ -1,0 +1,385 @@
+//! Cost estimates: how big a task is (grains x steps), how fast this machine integrates
+//! (grain-steps per second on one core, measured), and what a planned run will cost.
+//!
+//! - A task may carry a [`TaskSize`] ([`crate::experiment::Task::sized`]); for a pile run it is
+//!   [`scene_size`]: the mobile grains of the initial pile (the lattice the scene fills before
+//!   settling, counted without simulating) times the steps of warm-up and sampling. A fed pile
+//!   keeps about its initial number of grains (what falls off balances what is fed), so this is
+//!   the work a run does, within the scatter of the pile's size. Building an initial pile that is
+//!   not yet in the state cache (settling, at most `settle_max_time`) is not counted.
+//! - The throughput is measured, never assumed: [`calibrate`] runs the standard flowing scene of
+//!   `make bench` (2D, w = 80, fed at T = 2, sleeping off) for [`CALIBRATION_DURATION`] time units
+//!   on one thread and records the grain-steps per second of wall time in
+//!   `<state dir>/throughput.json` ([`throughput_path`]). `sandpile calibrate` re-measures;
+//!   `sandpile plan` and a paper-profile `sandpile run` calibrate once if no record exists.
+//!   `SANDPILE_THROUGHPUT=<grain-steps/s>` overrides the record (e.g. with the figure `make bench`
+//!   prints as `particle-steps/s` for `2d_flow`, or one measured on a cluster's compute nodes).
+//! - [`Estimate`]: core-seconds = grain-steps / throughput; the wall time on P cores is at least
+//!   core-seconds / P and at least the longest task. Tasks that put resting grains to sleep do
+//!   less work than their size says (slow feeding: much less), so with them the estimate is an
+//!   upper bound, and says so.
+//!
+//! Timings on a shared machine are noisy: the throughput is that of one core while the
+//! calibration ran, so an estimate is good to a factor of about 1.5, not better.
+
+use std::path::PathBuf;
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use serde::{Deserialize, Serialize};
+
+use super::atomic::write_atomic;
+use super::error::{ExperimentError, Result};
+use crate::dem::config::SceneConfig;
+use crate::dem::dim::{D2, D3};
+use crate::dem::error::DemError;
+use crate::dem::integrate::World;
+use crate::dem::scene::{Scene, TableDim};
+
+/// The size of one task: the work it asks of the engine.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TaskSize {
+    /// Mobile grains integrated per step (the initial pile's) [1].
+    pub grains: f64,
+    /// Steps of the run (warm-up and sampling) [1].
+    pub steps: f64,
+    /// Whether resting grains sleep (then the run does less work than `grains x steps`).
+    pub sleep: bool,
+}
+
+impl TaskSize {
+    /// Grains x steps [grain-steps].
+    pub fn grain_steps(&self) -> f64 {
+        self.grains * self.steps
+    }
+}
+
+/// The size of a pile run from its scene config: the initial pile's mobile grains (the lattice
+/// [`TableDim::fill_pile`] places, counted without settling) times `(warmup + duration) / dt`.
+/// Cheap: no step is taken.
+pub fn scene_size(cfg: &SceneConfig) -> std::result::Result<TaskSize, DemError> {
+    cfg.validate()?;
+    let grains = match cfg.dim {
+        3 => initial_grains::<D3>(cfg),
+        _ => initial_grains::<D2>(cfg),
+    };
+    let dt = cfg.time_step();
+    Ok(TaskSize {
+        grains: grains as f64,
+        steps: ((cfg.warmup + cfg.duration) / dt).ceil(),
+        sleep: cfg.sleep.enabled,
+    })
+}
+
+fn initial_grains<D: TableDim>(cfg: &SceneConfig) -> usize {
+    let mut world = World::<D>::new(cfg.params(), cfg.time_step(), true);
+    D::add_table(&mut world, cfg.width);
+    let feeder = Scene::<D>::feeder_from(cfg, 0.0);
+    let mut scene = Scene::from_world(world, cfg.width, feeder, cfg.seed);
+    scene.table_top = D::TABLE_TOP;
+    D::fill_pile(&mut scene, &cfg.pile);
+    scene.mobile_count()
+}
+
+/// The throughput record's file name in the state directory.
+pub const THROUGHPUT_FILE: &str = "throughput.json";
+
+/// The environment variable that overrides the recorded throughput [grain-steps/s].
+pub const THROUGHPUT_ENV: &str = "SANDPILE_THROUGHPUT";
+
+/// Simulated time of the calibration run [sqrt(d/g)] (about 49 000 steps of ~1200 grains: a few
+/// seconds).
+pub const CALIBRATION_DURATION: f64 = 10.0;
+
+/// A measured throughput.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Throughput {
+    /// Mobile grains times steps per second of wall time, on one core [grain-steps/s].
+    pub grain_steps_per_s: f64,
+    /// Where the figure comes from (the calibration scene, or the environment variable).
+    pub source: String,
+    /// When it was measured, seconds since the Unix epoch (UTC); `None` if given by hand.
+    pub measured_utc: Option<u64>,
+    /// Wall time of the measurement [s].
+    pub wall_s: f64,
+}
+
+impl Throughput {
+    /// `"2.10e7 grain-steps/s per core (<source>, measured 2026-05-01)"`.
+    pub fn describe(&self) -> String {
+        let when = self
+            .measured_utc
+            .map(|t| format!(", measured {}", utc_date(t)))
+            .unwrap_or_default();
+        format!(
+            "{:.3e} grain-steps/s per core ({}{when})",
+            self.grain_steps_per_s, self.source
+        )
+    }
+}
+
+/// `<state dir>/throughput.json` (the state dir: `$SANDPILE_STATE_DIR`, else `state/`).
+pub fn throughput_path() -> PathBuf {
+    crate::simulate::pile_cache_dir().join(THROUGHPUT_FILE)
+}
+
+/// The throughput from `$SANDPILE_THROUGHPUT`, else from the record, else `None`. A malformed
+/// variable is an error naming it.
+pub fn recorded_throughput() -> Result<Option<Throughput>> {
+    if let Some(v) = std::env::var_os(THROUGHPUT_ENV) {
+        let s = v.to_string_lossy();
+        let rate: f64 = s.trim().parse().map_err(|_| {
+            ExperimentError::Usage(format!(
+                "{THROUGHPUT_ENV} = `{s}`: expected grain-steps per second, a number > 0"
+            ))
+        })?;
+        if !(rate.is_finite() && rate > 0.0) {
+            return Err(ExperimentError::Usage(format!(
+                "{THROUGHPUT_ENV} = {rate}: must be a finite number > 0 (grain-steps/s)"
+            )));
+        }
+        return Ok(Some(Throughput {
+            grain_steps_per_s: rate,
+            source: format!("${THROUGHPUT_ENV}"),
+            measured_utc: None,
+            wall_s: 0.0,
+        }));
+    }
+    let path = throughput_path();
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(None);
+    };
+    match serde_json::from_str::<Throughput>(&text) {
+        Ok(t) if t.grain_steps_per_s.is_finite() && t.grain_steps_per_s > 0.0 => Ok(Some(t)),
+        _ => Ok(None),
+    }
+}
+
+/// Measures the throughput on the calibration scene (see the module documentation) on the
+/// calling thread and records it in [`throughput_path`].
+pub fn calibrate() -> Result<Throughput> {
+    let wrap = |e: DemError| ExperimentError::wrap("throughput calibration", e);
+    let cfg = crate::bench::config_2d(80.0, 2.0);
+    let cache = crate::simulate::pile_cache_dir();
+    let mut scene = crate::simulate::prepared_scene_2d(&cfg, &cache).map_err(wrap)?;
+    let m = crate::bench::time_run(&mut scene, CALIBRATION_DURATION).map_err(wrap)?;
+    let t = Throughput {
+        grain_steps_per_s: m.rate(),
+        source: format!(
+            "calibration: 2D w = 80 fed at T = 2, {} grains x {} steps on one thread, {}",
+            m.grains,
+            m.steps,
+            throughput_path().display()
+        ),
+        measured_utc: SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .ok()
+            .map(|d| d.as_secs()),
+        wall_s: m.wall_s,
+    };
+    let mut text = serde_json::to_string_pretty(&t).map_err(|e| ExperimentError::Serde {
+        action: "serialise",
+        what: THROUGHPUT_FILE.into(),
+        message: e.to_string(),
+    })?;
+    text.push('\n');
+    write_atomic(&throughput_path(), text.as_bytes())?;
+    Ok(t)
+}
+
+/// [`recorded_throughput`], or a [`calibrate`] run (announced on stderr) if there is none.
+pub fn throughput_or_calibrate() -> Result<Throughput> {
+    if let Some(t) = recorded_throughput()? {
+        return Ok(t);
+    }
+    eprintln!(
+        "measuring this machine's throughput for the cost estimate (a {CALIBRATION_DURATION} \
+         time-unit pile run; recorded in {}) ...",
+        throughput_path().display()
+    );
+    calibrate()
+}
+
+/// The estimated cost of a set of tasks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Estimate {
+    /// Tasks counted.
+    pub tasks: usize,
+    /// Of those, without a size (not in the sums).
+    pub unsized_tasks: usize,
+    /// Of those, with sleeping grains (their cost is an upper bound).
+    pub sleeping_tasks: usize,
+    /// Sum of grains x steps [grain-steps].
+    pub grain_steps: f64,
+    /// The largest task's grains x steps [grain-steps].
+    pub largest: f64,
+    /// The throughput used [grain-steps/s per core].
+    pub rate: f64,
+}
+
+impl Estimate {
+    /// The estimate for `sizes` (one per task) at `throughput`.
+    pub fn of(sizes: &[Option<TaskSize>], throughput: &Throughput) -> Self {
+        let known: Vec<&TaskSize> = sizes.iter().flatten().collect();
+        Estimate {
+            tasks: sizes.len(),
+            unsized_tasks: sizes.len() - known.len(),
+            sleeping_tasks: known.iter().filter(|s| s.sleep).count(),
+            grain_steps: known.iter().map(|s| s.grain_steps()).fold(0.0, |a, b| a + b),
+            largest: known.iter().map(|s| s.grain_steps()).fold(0.0, f64::max),
+            rate: throughput.grain_steps_per_s,
+        }
+    }
+
+    /// CPU time [s] on one core.
+    pub fn core_s(&self) -> f64 {
+        self.grain_steps / self.rate
+    }
+
+    /// Wall time [s] on `cores` cores, tasks spread evenly: at least the longest task.
+    pub fn wall_s(&self, cores: usize) -> f64 {
+        (self.core_s() / cores.max(1) as f64).max(self.largest / self.rate)
+    }
+
+    /// One line: tasks, grain-steps, core-hours, wall time on `cores`, and the caveats.
+    pub fn describe(&self, cores: usize) -> String {
+        if self.unsized_tasks == self.tasks {
+            return format!(
+                "unknown: none of the {} task(s) declares its size",
+                self.tasks
+            );
+        }
+        let mut s = format!(
+            "{} task(s), {:.3e} grain-steps = {} of one core; on {cores} core(s) about {} \
+             (longest task {})",
+            self.tasks,
+            self.grain_steps,
+            duration(self.core_s()),
+            duration(self.wall_s(cores)),
+            duration(self.largest / self.rate),
+        );
+        if self.sleeping_tasks > 0 {
+            s.push_str(&format!(
+                "; an upper bound: {} task(s) put resting grains to sleep",
+                self.sleeping_tasks
+            ));
+        }
+        if self.unsized_tasks > 0 {
+            s.push_str(&format!(
+                "; {} task(s) of unknown size not counted",
+                self.unsized_tasks
+            ));
+        }
+        s
+    }
+}
+
+/// A duration in the largest fitting unit: `42 s`, `3.5 min`, `2.1 h`, `3.2 days`.
+pub fn duration(seconds: f64) -> String {
+    if seconds < 90.0 {
+        format!("{seconds:.0} s")
+    } else if seconds < 5400.0 {
+        format!("{:.1} min", seconds / 60.0)
+    } else if seconds < 3.0 * 86400.0 {
+        format!("{:.1} h", seconds / 3600.0)
+    } else {
+        format!("{:.1} days", seconds / 86400.0)
+    }
+}
+
+/// `YYYY-MM-DD` of a Unix time (UTC), by the civil-from-days algorithm (H. Hinnant).
+pub fn utc_date(unix_s: u64) -> String {
+    let z = (unix_s / 86400) as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene(text: &str) -> SceneConfig {
+        SceneConfig::from_toml(text, std::path::Path::new("t.toml")).unwrap()
+    }
+
+    #[test]
+    fn the_initial_pile_is_counted_without_simulating() {
+        // The 2D lattice: rows of spacing 1.02 sqrt(3)/2 up a 35-degree triangle over w = 20,
+        // each row the lattice sites within the row's half width; counted by hand here.
+        let cfg = scene("width = 20\nduration = 10\nwarmup = 5\n");
+        let size = scene_size(&cfg).unwrap();
+        let a = 1.02;
+        let row_h = a * 3f64.sqrt() / 2.0;
+        let slope = (35f64.to_radians().tan() * 1e12).round() / 1e12;
+        let mut expected = 0;
+        for row in 0.. {
+            let half_row = 10.0 - 0.5 - row as f64 * row_h / slope;
+            if half_row < 0.0 {
+                break;
+            }
+            let mut x = -10.0 + 0.5 + if row % 2 == 0 { 0.0 } else { 0.5 * a };
+            while x <= 9.5 {
+                if x.abs() <= half_row {
+                    expected += 1;
+                }
+                x += a;
+            }
+        }
+        assert_eq!(size.grains, expected as f64);
+        assert_eq!(size.steps, (15.0 / cfg.time_step()).ceil());
+        assert!(!size.sleep);
+        // Twice the width: about four times the grains (a triangle), the same steps.
+        let wide = scene_size(&scene("width = 40\nduration = 10\nwarmup = 5\n")).unwrap();
+        let ratio = wide.grains / size.grains;
+        assert!((3.5..4.5).contains(&ratio), "{ratio}");
+        // 3D: a cone, many more grains for the same width.
+        let cone = scene_size(&scene("dim = 3\nwidth = 20\nduration = 1\n")).unwrap();
+        assert!(cone.grains > 3.0 * size.grains, "{}", cone.grains);
+    }
+
+    #[test]
+    fn estimates_add_sizes_and_bound_the_wall_time() {
+        let t = Throughput {
+            grain_steps_per_s: 1e6,
+            source: "test".into(),
+            measured_utc: Some(0),
+            wall_s: 1.0,
+        };
+        let big = TaskSize {
+            grains: 1000.0,
+            steps: 3.6e6,
+            sleep: false,
+        };
+        let small = TaskSize {
+            grains: 100.0,
+            steps: 3.6e6,
+            sleep: true,
+        };
+        let e = Estimate::of(&[Some(big), Some(small), None], &t);
+        assert_eq!((e.tasks, e.unsized_tasks, e.sleeping_tasks), (3, 1, 1));
+        assert_eq!(e.core_s(), 3960.0);
+        // Two cores: the big task alone takes 3600 s > 3960 / 2.
+        assert_eq!(e.wall_s(2), 3600.0);
+        assert_eq!(e.wall_s(1), 3960.0);
+        let text = e.describe(2);
+        assert!(text.contains("66.0 min") && text.contains("upper bound"), "{text}");
+        assert!(text.contains("1 task(s) of unknown size"), "{text}");
+    }
+
+    #[test]
+    fn dates_and_durations() {
+        assert_eq!(utc_date(0), "1970-01-01");
+        assert_eq!(utc_date(951_782_400), "2000-02-29");
+        assert_eq!(utc_date(1_700_000_000), "2023-11-14");
+        assert_eq!(duration(30.0), "30 s");
+        assert_eq!(duration(600.0), "10.0 min");
+        assert_eq!(duration(7200.0), "2.0 h");
+        assert_eq!(duration(4.0 * 86400.0), "4.0 days");
+    }
+}
