@@ -4,7 +4,7 @@
 
 use crate::analysis::{self, fit_power_law, log_bin, FitWindow, SpectrumPlan};
 use crate::dem::config::{FeedPoint, PileConfig, Release, SceneConfig};
-use crate::experiment::{plot, ExperimentError, Table};
+use crate::experiment::{plot, scene_size, ExperimentError, Table, TaskSize};
 use crate::simulate::{pile_cache_dir, run_2d, RunOutput};
 use serde::{Deserialize, Serialize};
 
@@ -71,6 +71,11 @@ impl PileRun {
     pub fn run(&self, seed: u64) -> Result<RunOutput<crate::dem::D2>, ExperimentError> {
         let cfg = self.config(seed)?;
         run_2d(&cfg, &pile_cache_dir()).map_err(|e| ExperimentError::wrap("pile run", e))
+    }
+
+    /// The run's size for cost estimates: initial grains x steps ([`scene_size`]).
+    pub fn size(&self) -> Result<TaskSize, ExperimentError> {
+        scene_size(&self.config(0)?).map_err(|e| ExperimentError::wrap("task size", e))
     }
 
     /// Samples per series.
@@ -195,13 +200,11 @@ pub fn width_sweep(
             dt: None,
             sleep,
         };
-        run.config(0)?;
+        let size = run.size()?;
         for r in 0..replicas {
-            tasks.push(crate::experiment::Task::with_data(
-                format!("w={w}"),
-                r,
-                run.clone(),
-            ));
+            tasks.push(
+                crate::experiment::Task::with_data(format!("w={w}"), r, run.clone()).sized(size),
+            );
         }
     }
     let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed))?;

@@ -58,9 +58,9 @@ impl Experiment for Fig01 {
             dt: None,
             sleep: false,
         };
-        pile.config(0)?;
+        let size = pile.size()?;
         ctx.seed("2d", 0);
-        let tables = ctx.run_tasks(vec![Task::with_data("2d", 0, pile)], |t| {
+        let tables = ctx.run_tasks(vec![Task::with_data("2d", 0, pile).sized(size)], |t| {
             let out = t.data.run(t.seed)?;
             let g = &out.grains;
             let n = g.len();

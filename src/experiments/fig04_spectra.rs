@@ -88,11 +88,11 @@ impl Experiment for Fig04 {
         let p: Params = ctx.params()?;
         let paper: PaperValues = ctx.paper_values_as()?;
         let pile = p.pile();
-        pile.config(0)?;
+        let size = pile.size()?;
         let tasks = (0..p.replicas)
             .map(|r| {
                 ctx.seed(POINT, r);
-                Task::with_data(POINT, r, pile.clone())
+                Task::with_data(POINT, r, pile.clone()).sized(size)
             })
             .collect();
         let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed))?;

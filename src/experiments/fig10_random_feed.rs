@@ -131,11 +131,11 @@ impl Experiment for Fig10 {
                 dt: p.dt,
                 sleep: p.sleep_from_interval.is_some_and(|t0| t >= t0),
             };
-            run.config(0)?; // a bad profile fails before any task runs
+            let size = run.size()?; // a bad profile fails before any task runs
             for r in 0..p.replicas {
                 let point = format!("{}/{}", zone.name(), t_label(t));
                 ctx.seed(&point, r);
-                tasks.push(Task::with_data(point, r, run.clone()));
+                tasks.push(Task::with_data(point, r, run.clone()).sized(size));
             }
         }
         let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed))?;
