@@ -1,4 +1,5 @@
-//! The command line: `sandpile run | list | verify | report`, as clap structs and functions.
+//! The command line: `sandpile run | list | verify | report | plan | merge | calibrate`, as clap
+//! structs and functions.
 //!
 //! The binary's `main` only supplies the registry:
 //!
@@ -19,9 +20,16 @@
 //! - `sandpile verify DIR` re-hashes the files of one experiment directory, or of every
 //!   experiment directory below DIR (e.g. `reports/quick`); a mismatch is an error (exit 3).
 //! - `sandpile report [--profile P]` rebuilds `reports/<profile>/index.html` and `index.md`.
+//! - `sandpile plan <name> [--profile P] [--out DIR] [--shards N] [--shared] [--format sh|make]
+//!   [--threads T] [--cores C]` prints one command per shard with the estimated cost, running
+//!   nothing; `sandpile merge <name> [--profile P] [--out DIR] [--from DIR]...` collects the
+//!   shards' tasks and runs the reduction (see [`super::shard`]).
+//! - `sandpile calibrate` measures the throughput cost estimates use (see [`super::cost`]). A
+//!   paper-profile `run` prints its estimated cost before it starts.
 //!
-//! Exit codes ([`ExperimentError::exit_code`]): 0 success (also a finished `--shard`), 1 run
-//! failure, 2 bad config or usage, 3 verification mismatch, 4 missing dependency.
+//! Exit codes ([`ExperimentError::exit_code`]): 0 success (also a finished `--shard`, reported
+//! on stdout), 1 run failure, 2 bad config or usage (also a merge with missing or stale shards),
+//! 3 verification mismatch, 4 missing dependency.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -282,7 +290,13 @@ fn print_estimate(exp: &dyn Experiment, opts: &RunOptions) {
                 .iter()
                 .zip(sizes.iter_mut())
                 .filter(|(task, _)| opts.out_dir.join(TASKS_DIR).join(&task.file).is_file())
-                .map(|(_, size)| *size = Some(TaskSize { grains: 0.0, steps: 0.0, sleep: false }))
+                .map(|(_, size)| {
+                    *size = Some(TaskSize {
+                        grains: 0.0,
+                        steps: 0.0,
+                        sleep: false,
+                    })
+                })
                 .count();
             let e = Estimate::of(&sizes, &t);
             eprintln!(
@@ -477,7 +491,25 @@ pub fn report(args: &ReportArgs, registry: &Registry) -> Result<ReportPaths> {
 pub fn dispatch(cli: &Cli, registry: &Registry) -> Result<String> {
     match &cli.command {
         Command::Run(a) => {
-            let manifests = run(a, registry)?;
+            let manifests = match run(a, registry) {
+                // A finished shard is a success: say what it did and what comes next.
+                Err(ExperimentError::ShardDone {
+                    experiment,
+                    index,
+                    count,
+                    computed,
+                    remaining,
+                }) => {
+                    return Ok(format!(
+                        "shard {index}/{count} of `{experiment}` done: {computed} task(s) \
+                         computed or found cached here, {remaining} not yet done by other \
+                         shards; when every shard is done: `sandpile merge {experiment}` (shards \
+                         in separate directories) or `sandpile run {experiment}` (shards in the \
+                         output directory)"
+                    ))
+                }
+                r => r?,
+            };
             Ok(manifests
                 .iter()
                 .map(|m| {

@@ -21,6 +21,14 @@
 //! [`RunContext::run_tasks_streamed`] does the same but hands the tables to a consumer in task
 //! order, a few pool-widths at a time, for runs whose tables do not fit in memory together.
 //!
+//! With a [`Shard`] the run computes (or finds cached) only the shard's own tasks and stops with
+//! `ExperimentError::ShardDone` before the reduction. Shards may share one output directory and
+//! run at once: a sharded run removes no temporary files, and the cache stamp below is checked
+//! under a lock on `tasks/`. In a planning context ([`super::shard::plan_experiment`]) the first
+//! task list is recorded instead of run, and it, the first output or a missing dependency stops
+//! the experiment with nothing written. A task may declare its size ([`Task::sized`]) for cost
+//! estimates.
+//!
 //! Caches are only reused for the same computation: `tasks/cache-stamp.json` records the
 //! experiment, profile, config hash (of the profile table), package version and the
 //! experiment's `cache_version()`. If any differs, the cached tasks are deleted before running.
@@ -587,7 +595,9 @@ impl RunContext {
         );
         let tasks_dir = self.setup.out_dir.join(TASKS_DIR);
         std::fs::create_dir_all(&tasks_dir).map_err(|e| ExperimentError::io(&tasks_dir, e))?;
-        let lock = std::fs::File::open(&tasks_dir).ok().filter(|f| f.lock().is_ok());
+        let lock = std::fs::File::open(&tasks_dir)
+            .ok()
+            .filter(|f| f.lock().is_ok());
         let old = CacheStamp::read(&self.setup.out_dir);
         if old.as_ref() != Some(&stamp) {
             let removed = clear_task_caches(&self.setup.out_dir)?;

@@ -93,8 +93,15 @@ pub const CALIBRATION_DURATION: f64 = 10.0;
 /// A measured throughput.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Throughput {
-    /// Mobile grains times steps per second of wall time, on one core [grain-steps/s].
+    /// Mobile grains times steps per second of CPU time of the measuring thread (per second of
+    /// wall time where CPU time cannot be read): the speed of one core given to one shard
+    /// [grain-steps/s].
     pub grain_steps_per_s: f64,
+    /// CPU time / wall time of the measurement: below 1 when the machine was busy with other
+    /// work (then the wall time of a run there is longer than the estimate by about 1 / this).
+    /// `None` if given by hand or CPU time was unreadable.
+    #[serde(default)]
+    pub cpu_share: Option<f64>,
     /// Where the figure comes from (the calibration scene, or the environment variable).
     pub source: String,
     /// When it was measured, seconds since the Unix epoch (UTC); `None` if given by hand.
@@ -110,8 +117,20 @@ impl Throughput {
             .measured_utc
             .map(|t| format!(", measured {}", utc_date(t)))
             .unwrap_or_default();
+        let share = self
+            .cpu_share
+            .filter(|&c| c < 0.9)
+            .map(|c| {
+                format!(
+                    "; the calibration got {:.0}% of a core: runs on a machine this busy take \
+                     about {:.1}x longer",
+                    100.0 * c,
+                    1.0 / c
+                )
+            })
+            .unwrap_or_default();
         format!(
-            "{:.3e} grain-steps/s per core ({}{when})",
+            "{:.3e} grain-steps/s per core ({}{when}{share})",
             self.grain_steps_per_s, self.source
         )
     }
@@ -140,6 +159,7 @@ pub fn recorded_throughput() -> Result<Option<Throughput>> {
         return Ok(Some(Throughput {
             grain_steps_per_s: rate,
             source: format!("${THROUGHPUT_ENV}"),
+            cpu_share: None,
             measured_utc: None,
             wall_s: 0.0,
         }));
@@ -161,13 +181,21 @@ pub fn calibrate() -> Result<Throughput> {
     let cfg = crate::bench::config_2d(80.0, 2.0);
     let cache = crate::simulate::pile_cache_dir();
     let mut scene = crate::simulate::prepared_scene_2d(&cfg, &cache).map_err(wrap)?;
+    let cpu0 = thread_cpu_seconds();
     let m = crate::bench::time_run(&mut scene, CALIBRATION_DURATION).map_err(wrap)?;
+    let cpu = thread_cpu_seconds()
+        .zip(cpu0)
+        .map(|(b, a)| b - a)
+        .filter(|&c| c > 0.0);
     let t = Throughput {
-        grain_steps_per_s: m.rate(),
+        grain_steps_per_s: m.particle_steps / cpu.unwrap_or(m.wall_s).max(1e-9),
+        cpu_share: cpu.map(|c| (c / m.wall_s).min(1.0)),
         source: format!(
-            "calibration: 2D w = 80 fed at T = 2, {} grains x {} steps on one thread, {}",
+            "calibration: 2D w = 80 fed at T = 2, {} grains x {} steps on one thread, per {} \
+             second, {}",
             m.grains,
             m.steps,
+            if cpu.is_some() { "CPU" } else { "wall" },
             throughput_path().display()
         ),
         measured_utc: SystemTime::now()
@@ -184,6 +212,19 @@ pub fn calibrate() -> Result<Throughput> {
     text.push('\n');
     write_atomic(&throughput_path(), text.as_bytes())?;
     Ok(t)
+}
+
+/// CPU time (user + system) of the calling thread [s], from `/proc/thread-self/stat` (Linux;
+/// clock ticks of 1/100 s, the fixed USER_HZ of Linux); `None` elsewhere.
+fn thread_cpu_seconds() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    // Fields after the command name (which is in parentheses and may hold spaces): state is
+    // field 3, utime 14 and stime 15.
+    let rest = text.rsplit_once(')')?.1;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let utime: f64 = f.get(11)?.parse().ok()?;
+    let stime: f64 = f.get(12)?.parse().ok()?;
+    Some((utime + stime) / 100.0)
 }
 
 /// [`recorded_throughput`], or a [`calibrate`] run (announced on stderr) if there is none.
@@ -224,7 +265,10 @@ impl Estimate {
             tasks: sizes.len(),
             unsized_tasks: sizes.len() - known.len(),
             sleeping_tasks: known.iter().filter(|s| s.sleep).count(),
-            grain_steps: known.iter().map(|s| s.grain_steps()).fold(0.0, |a, b| a + b),
+            grain_steps: known
+                .iter()
+                .map(|s| s.grain_steps())
+                .fold(0.0, |a, b| a + b),
             largest: known.iter().map(|s| s.grain_steps()).fold(0.0, f64::max),
             rate: throughput.grain_steps_per_s,
         }
@@ -348,6 +392,7 @@ mod tests {
         let t = Throughput {
             grain_steps_per_s: 1e6,
             source: "test".into(),
+            cpu_share: Some(0.5),
             measured_utc: Some(0),
             wall_s: 1.0,
         };
@@ -368,8 +413,12 @@ mod tests {
         assert_eq!(e.wall_s(2), 3600.0);
         assert_eq!(e.wall_s(1), 3960.0);
         let text = e.describe(2);
-        assert!(text.contains("66.0 min") && text.contains("upper bound"), "{text}");
+        assert!(
+            text.contains("66.0 min") && text.contains("upper bound"),
+            "{text}"
+        );
         assert!(text.contains("1 task(s) of unknown size"), "{text}");
+        assert!(t.describe().contains("2.0x longer"), "{}", t.describe());
     }
 
     #[test]

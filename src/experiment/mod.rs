@@ -9,7 +9,9 @@
 //! paper's) through the [`RunContext`]. [`run_experiment`] then writes `manifest.json` ([`manifest`]):
 //! code version, config hash, seeds and the SHA-256 of every file. [`report::build_report`]
 //! gathers all experiments of a profile into `reports/<profile>/index.html` and `index.md`;
-//! [`cli`] is the command line; [`golden`] condenses a run for insta snapshot tests.
+//! [`cli`] is the command line; [`golden`] condenses a run for insta snapshot tests;
+//! [`shard`] plans an experiment's tasks as independent shard commands and merges their outputs;
+//! [`cost`] estimates a run's cost from its tasks' sizes and a measured throughput.
 //!
 //! Guarantees:
 //! - **Deterministic**: seeds come from [`derive_seed`]`(experiment, point, replica)`; tasks run

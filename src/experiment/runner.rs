@@ -21,10 +21,10 @@ use std::sync::Arc;
 use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use super::context::{ContextSetup, RunContext, Shard};
-use super::shard::PlanEnd;
 use super::error::{ExperimentError, Result};
 use super::manifest::{file_records, git_info, list_files, Manifest, MANIFEST_SCHEMA};
 use super::profile::{experiments_dir, ExperimentConfig, Profile};
+use super::shard::PlanEnd;
 
 /// One figure or table of the paper, as something that can be run.
 pub trait Experiment: Sync {

@@ -98,12 +98,7 @@ impl Plan {
 /// documentation. Reads the config (a bad one is an error), writes nothing.
 pub fn plan_experiment(exp: &dyn Experiment, opts: &RunOptions) -> Result<Plan> {
     let mut ctx = plan_context(exp, opts)?;
-    let stamp = CacheStamp::new(
-        exp.name(),
-        opts.profile,
-        ctx.config(),
-        exp.cache_version(),
-    );
+    let stamp = CacheStamp::new(exp.name(), opts.profile, ctx.config(), exp.cache_version());
     Ok(Plan {
         experiment: exp.name(),
         target: exp.target(),
@@ -526,7 +521,10 @@ pub fn merge(exp: &dyn Experiment, opts: &RunOptions, from: &[PathBuf]) -> Resul
             String::new()
         };
         let searched = if sources.is_empty() {
-            format!("{} (no shard directories found)", out.join(TASKS_DIR).display())
+            format!(
+                "{} (no shard directories found)",
+                out.join(TASKS_DIR).display()
+            )
         } else {
             format!(
                 "{} and {} shard director{} ({} ...)",
