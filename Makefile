@@ -4,8 +4,8 @@ CARGO ?= cargo
 SANDPILE = $(CARGO) run --release --quiet --
 # The experiments `make report` runs (their quick profiles are timed to fit 30 minutes each),
 # and those that have a target but whose quick profiles are not timed yet.
-FIGURES = fig1 fig2 fig3 fig4 fig10
-UNTIMED = fig13 lifetime
+FIGURES = fig1 fig2 fig3 fig4 fig5 fig10 fig13 lifetime fig14
+UNTIMED =
 
 .PHONY: all test build list report golden clean-reports bench $(FIGURES) $(UNTIMED)
 
@@ -20,7 +20,8 @@ list: build
 	$(SANDPILE) list --profile $(PROFILE)
 
 # One target per figure or table: `make fig10`, `make fig10 PROFILE=ci`. Experiments whose
-# outputs another reads (fig3 reads fig4) are run first if missing or stale.
+# outputs another reads (fig3 and fig5 read fig4; fig14 reads fig5, fig13 and lifetime) are run
+# first if missing or stale.
 $(FIGURES) $(UNTIMED): build
 	$(SANDPILE) run $@ --profile $(PROFILE) --with-deps
 

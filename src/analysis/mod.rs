@@ -11,6 +11,7 @@
 //!   the before/after transition table of the feed-stop experiment;
 //! - [`avalanche`]: avalanche lifetimes T_a from an energy series;
 //! - [`fluct`]: the grain-count fluctuation f(w) and the charging time T_s = T f(w) (eq. 8);
+//! - [`collapse`]: the spread between curves at equal x, for the collapse of Fig. 14;
 //! - [`angles`]: the 3D apex angle phi and avalanche direction theta (eq. 7);
 //! - [`cli`]: the `spectrum` subcommand, for analysing any CSV series.
 //!
@@ -25,6 +26,7 @@ use thiserror::Error;
 pub mod angles;
 pub mod avalanche;
 pub mod cli;
+pub mod collapse;
 pub mod fit;
 pub mod fluct;
 pub mod modes;
@@ -33,6 +35,7 @@ pub mod spectrum;
 pub use angles::{apex_angle, apex_angles, flow_angle, flow_angles};
 pub use avalanche::{avalanche_runs, lifetime_stats, AvalancheStats, CutRuns, Run};
 pub use cli::{run_spectrum, spectrum_report, SpectrumArgs, SpectrumReport};
+pub use collapse::{collapse_spread, CollapseSpread, CurvePoints};
 pub use fit::{fit_power_law, FitWindow, PowerLawFit};
 pub use fluct::{fluctuation, Fluctuation};
 pub use modes::{

@@ -3,7 +3,8 @@
 //! time units per w). The paper finds f grows with w; T_s = T f(w) (eq. 8) is the time to charge
 //! an avalanche, used by Fig. 14.
 
-use super::common::{increasing, mean_sem, width_sweep};
+use super::common::{increasing, mean_sem};
+use super::width_interval_sweep::{config_error, run_sweep, WidthSweep};
 use crate::analysis::fluctuation;
 use crate::experiment::{
     plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table,
@@ -13,27 +14,14 @@ use serde::Deserialize;
 /// The experiment.
 pub struct Fig13;
 
-/// Profile parameters (`experiments/fig13_fluctuation.toml`).
+/// Profile parameters (`experiments/fig13_fluctuation.toml`): the width sweep at T only.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Params {
-    /// Table widths w [d]. Paper: 20, 40, 80, 160.
-    widths: Vec<f64>,
-    /// Release height H [d]. Paper: 20.
-    release_height: f64,
-    /// Feed interval T [sqrt(d/g)]. Paper: 80.
-    feed_interval: f64,
-    /// Independent replicas per width [1].
-    replicas: u64,
-    /// Feeding before sampling [sqrt(d/g)].
-    warmup: f64,
-    /// Sampled time per replica [sqrt(d/g)]. Paper: 2.0e6 in all.
-    duration: f64,
-    /// Put resting grains to sleep (speed-up for slow feeding). Default false.
-    #[serde(default)]
-    sleep: bool,
-    /// Sample interval [sqrt(d/g)].
-    sample_dt: f64,
+    /// Widths, H, T, replicas per width, warm-up, duration (paper: 2.0e6 per w), sample
+    /// interval, sleeping.
+    #[serde(flatten)]
+    sweep: WidthSweep,
 }
 
 impl Experiment for Fig13 {
@@ -49,66 +37,104 @@ impl Experiment for Fig13 {
 
     fn run(&self, ctx: &mut RunContext) -> Result<(), ExperimentError> {
         let p: Params = ctx.params()?;
-        let runs = width_sweep(
-            ctx,
-            &p.widths,
-            p.release_height,
-            p.feed_interval,
-            p.replicas,
-            p.warmup,
-            p.duration,
-            p.sample_dt,
-            p.sleep,
-        )?;
-        let (mut f, mut f_err, mut sl, mut sr, mut ml, mut mr) =
-            (vec![], vec![], vec![], vec![], vec![], vec![]);
-        for reps in &runs {
+        let sweep = &p.sweep;
+        let (runs, points) = sweep
+            .split()
+            .map_err(|m| config_error(ctx, "replicas", m))?;
+        let tables = run_sweep(ctx, &runs, &points, |run, seed| run.observables(seed))?;
+        let f_of = |t: &Table, half: bool| -> Result<_, ExperimentError> {
+            let (n_l, n_r) = (t.values("n_l")?, t.values("n_r")?);
+            let n = if half {
+                n_l.len().div_ceil(2)
+            } else {
+                n_l.len()
+            };
+            fluctuation(&n_l[..n], &n_r[..n]).map_err(|e| ExperimentError::wrap("f(w)", e))
+        };
+        let (mut f, mut f_err, mut f_half) = (vec![], vec![], vec![]);
+        let (mut sl, mut sr, mut ml, mut mr) = (vec![], vec![], vec![], vec![]);
+        for reps in &tables {
             let mut per = Vec::new();
-            let (mut a, mut b, mut c, mut d) = (0.0, 0.0, 0.0, 0.0);
+            let mut per_half = Vec::new();
+            let mut sums = [0.0; 4];
             for t in reps {
-                let fl = fluctuation(t.values("n_l")?, t.values("n_r")?)
-                    .map_err(|e| ExperimentError::wrap("f(w)", e))?;
+                let fl = f_of(t, false)?;
                 per.push(fl.f_w);
-                a += fl.std_l;
-                b += fl.std_r;
-                c += fl.mean_l;
-                d += fl.mean_r;
+                per_half.push(f_of(t, true)?.f_w);
+                for (s, v) in sums
+                    .iter_mut()
+                    .zip([fl.std_l, fl.std_r, fl.mean_l, fl.mean_r])
+                {
+                    *s += v;
+                }
             }
             let n = reps.len() as f64;
             let (m, e) = mean_sem(&per);
             f.push(m);
             f_err.push(e);
-            sl.push(a / n);
-            sr.push(b / n);
-            ml.push(c / n);
-            mr.push(d / n);
+            f_half.push(mean_sem(&per_half).0);
+            sl.push(sums[0] / n);
+            sr.push(sums[1] / n);
+            ml.push(sums[2] / n);
+            mr.push(sums[3] / n);
         }
         let table = Table::new()
-            .with("w", "d", p.widths.clone())
+            .with("w", "d", sweep.widths.clone())
             .with("f_w", "1", f.clone())
             .with("f_w_err", "1", f_err.clone())
+            .with("f_w_first_half", "1", f_half.clone())
+            .with(
+                "replicas",
+                "1",
+                sweep.replicas.iter().map(|&r| r as f64).collect(),
+            )
             .with("std_n_l", "1", sl)
             .with("std_n_r", "1", sr)
             .with("mean_n_l", "1", ml)
             .with("mean_n_r", "1", mr);
         ctx.write_table("f_w.csv", &table)?;
         let svg = plot::scatter_svg(&plot::ScatterPlot {
-            title: format!("f(w) at H = {}, T = {}", p.release_height, p.feed_interval),
+            title: format!(
+                "f(w) at H = {}, T = {} ({} time units per replica)",
+                sweep.release_height, sweep.feed_interval, sweep.duration
+            ),
             x: plot::Axis::linear("w [d]"),
             y: plot::Axis::linear("f(w) = std of N_l, N_r (mean of the two)"),
-            groups: vec![plot::Group {
-                label: "f(w)".into(),
-                x: p.widths.clone(),
-                y: f.clone(),
-                y_err: Some(f_err.clone()),
-            }],
+            groups: vec![
+                plot::Group {
+                    label: "f(w), whole series".into(),
+                    x: sweep.widths.clone(),
+                    y: f.clone(),
+                    y_err: Some(f_err.clone()),
+                },
+                plot::Group {
+                    label: "first half of each series".into(),
+                    x: sweep.widths.clone(),
+                    y: f_half.clone(),
+                    y_err: None,
+                },
+            ],
             ..Default::default()
         })?;
         ctx.write_svg("f_w.svg", svg)?;
         let mut doc = ResultDoc::new();
-        for (k, &w) in p.widths.iter().enumerate() {
-            doc.compare(Comparison::info(format!("f(w), w = {w}"), "", f[k]).with_err(f_err[k]));
+        for (k, &w) in sweep.widths.iter().enumerate() {
+            let reps = sweep.replicas[k];
+            doc.compare(
+                Comparison::info(format!("f(w), w = {w}"), "", f[k])
+                    .with_err(f_err[k])
+                    .with_note(format!(
+                        "{reps} replica(s){}; first half of each series: {:.3}",
+                        if reps == 1 {
+                            " (no spread, error 0)"
+                        } else {
+                            ", error: standard error over replicas"
+                        },
+                        f_half[k]
+                    )),
+            );
             doc.number(format!("f_w{w}"), f[k]);
+            doc.number(format!("f_w{w}_first_half"), f_half[k]);
         }
         doc.compare(
             Comparison::trend(
@@ -119,11 +145,23 @@ impl Experiment for Fig13 {
                 increasing(&f),
             )
             .with_note(format!(
-                "{} replicas x {} time units per w",
-                p.replicas, p.duration
+                "ours: f at the largest w minus f at the smallest; reproduced if f rises at every \
+                 step in w; {}",
+                sweep.note()
             )),
         );
+        if f.len() >= 2 && sweep.duration < PAPER_DURATION {
+            doc.notes.push(format!(
+                "f(w) depends on the length of the record (slow fluctuations of N_l, N_r add \
+                 variance as the record grows): {} time units here against the paper's {:e}; \
+                 compare f_w with f_w_first_half in f_w.csv for the trend with length",
+                sweep.duration, PAPER_DURATION
+            ));
+        }
         ctx.write_result(&doc)?;
         Ok(())
     }
 }
+
+/// The paper's record length per w [sqrt(d/g)].
+const PAPER_DURATION: f64 = 2.0e6;

@@ -1,9 +1,16 @@
 //! T_a: the mean avalanche lifetime, an avalanche lasting while k_l (or k_r) > 1 m g d, for
 //! several w at H = 20, T = 80. The paper finds T_a about 3 to 4, independent of w. Runs cut by
-//! the ends of a series are left out of the mean (see [`crate::analysis::lifetime_stats`]).
+//! the ends of a series are left out of the mean (as [`crate::analysis::lifetime_stats`] does).
+//!
+//! Tasks: one pile run per (w, replica), sampled every 0.1 time units; a task keeps only the
+//! avalanche runs of k_l and k_r ([`crate::analysis::avalanche_runs`]: side, first sample,
+//! length, whether an end of the series cuts it), not the series itself (the paper profile's
+//! series would be a million rows per replica, while T_a needs only the runs). Reduction: the
+//! lifetimes of the uncut runs pooled over sides and replicas, their mean and standard error.
 
-use super::common::{mean_sem, width_sweep};
-use crate::analysis::{lifetime_stats, CutRuns};
+use super::common::mean_sem;
+use super::width_interval_sweep::{config_error, run_sweep, WidthSweep};
+use crate::analysis::avalanche_runs;
 use crate::experiment::{
     plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table,
 };
@@ -16,24 +23,11 @@ pub struct Lifetime;
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Params {
-    /// Table widths w [d]. Paper: 20, 40, 80, 160.
-    widths: Vec<f64>,
-    /// Release height H [d]. Paper: 20.
-    release_height: f64,
-    /// Feed interval T [sqrt(d/g)]. Paper: 80.
-    feed_interval: f64,
-    /// Independent replicas per width [1].
-    replicas: u64,
-    /// Feeding before sampling [sqrt(d/g)].
-    warmup: f64,
-    /// Sampled time per replica [sqrt(d/g)].
-    duration: f64,
-    /// Put resting grains to sleep (speed-up for slow feeding). Default false.
-    #[serde(default)]
-    sleep: bool,
-    /// Sample interval [sqrt(d/g)]; must resolve lifetimes of a few time units.
-    sample_dt: f64,
-    /// Energy threshold of an avalanche [m g d]. Paper: 1.
+    /// Widths, H, T, replicas per width, warm-up, duration, sample interval (must resolve
+    /// lifetimes of a few time units), sleeping.
+    #[serde(flatten)]
+    sweep: WidthSweep,
+    /// Energy threshold of an avalanche [m g d]. Required. Paper: 1.
     threshold: f64,
 }
 
@@ -54,42 +48,59 @@ impl Experiment for Lifetime {
     fn title(&self) -> &'static str {
         "T_a: mean avalanche lifetime against w, H = 20, T = 80"
     }
+    /// 2: tasks keep the avalanche runs instead of the observables.
+    fn cache_version(&self) -> u32 {
+        2
+    }
 
     fn run(&self, ctx: &mut RunContext) -> Result<(), ExperimentError> {
         let p: Params = ctx.params()?;
         let paper: PaperValues = ctx.paper_values_as()?;
-        let runs = width_sweep(
-            ctx,
-            &p.widths,
-            p.release_height,
-            p.feed_interval,
-            p.replicas,
-            p.warmup,
-            p.duration,
-            p.sample_dt,
-            p.sleep,
-        )?;
-        let (mut ta, mut ta_err, mut n_runs) = (vec![], vec![], vec![]);
+        let sweep = &p.sweep;
+        if !(p.threshold.is_finite() && p.threshold >= 0.0) {
+            return Err(config_error(
+                ctx,
+                "threshold",
+                format!("{} is not an energy >= 0 [m g d]", p.threshold),
+            ));
+        }
+        let (runs, points) = sweep
+            .split()
+            .map_err(|m| config_error(ctx, "replicas", m))?;
+        let tables = run_sweep(ctx, &runs, &points, |run, seed| {
+            avalanche_table(&run.observables(seed)?, p.threshold)
+        })?;
+        let (mut ta, mut ta_err, mut n_runs, mut n_cut) = (vec![], vec![], vec![], vec![]);
         let mut doc = ResultDoc::new();
-        for (k, reps) in runs.iter().enumerate() {
-            let mut series = Vec::new();
+        for (k, reps) in tables.iter().enumerate() {
+            let mut lifetimes = Vec::new();
+            let mut cut = 0;
             for t in reps {
-                series.push(t.values("k_l")?.to_vec());
-                series.push(t.values("k_r")?.to_vec());
+                for (&len, &c) in t.values("samples")?.iter().zip(t.values("cut")?) {
+                    if c != 0.0 {
+                        cut += 1;
+                    } else {
+                        lifetimes.push(len * sweep.sample_dt);
+                    }
+                }
             }
-            let st = lifetime_stats(&series, p.sample_dt, p.threshold, CutRuns::Exclude)
-                .map_err(|e| ExperimentError::wrap("lifetimes", e))?;
-            let mean = st.mean_lifetime.unwrap_or(f64::NAN);
+            let w = sweep.widths[k];
+            let (mean, err) = if lifetimes.is_empty() {
+                (f64::NAN, None)
+            } else {
+                let (m, e) = mean_sem(&lifetimes);
+                (m, (lifetimes.len() >= 2).then_some(e))
+            };
             ta.push(mean);
-            ta_err.push(st.stderr.unwrap_or(0.0));
-            n_runs.push(st.n_runs as f64);
-            let w = p.widths[k];
+            ta_err.push(err.unwrap_or(0.0));
+            n_runs.push(lifetimes.len() as f64);
+            n_cut.push(cut as f64);
             let cmp = if mean.is_finite() {
                 Comparison::range(
                     format!("T_a, w = {w}"),
                     "sqrt(d/g)",
                     mean,
-                    st.stderr,
+                    err,
                     (paper.t_a[0], paper.t_a[1]),
                     "about 3 to 4",
                 )
@@ -97,14 +108,16 @@ impl Experiment for Lifetime {
                 Comparison::info(format!("T_a, w = {w}"), "sqrt(d/g)", mean)
             };
             doc.compare(cmp.with_note(format!(
-                "{} avalanches ({} cut by the series ends, left out)",
-                st.n_runs, st.n_cut
+                "{} avalanches ({cut} cut by the series ends, left out); {} replica(s)",
+                lifetimes.len(),
+                sweep.replicas[k]
             )));
             doc.number(format!("T_a_w{w}"), mean);
         }
-        let (m, _) = mean_sem(&ta);
-        let spread = ta.iter().cloned().fold(f64::MIN, f64::max)
-            - ta.iter().cloned().fold(f64::MAX, f64::min);
+        let found: Vec<f64> = ta.iter().copied().filter(|t| t.is_finite()).collect();
+        let (m, _) = mean_sem(&found);
+        let spread = found.iter().cloned().fold(f64::MIN, f64::max)
+            - found.iter().cloned().fold(f64::MAX, f64::min);
         let err = ta_err.iter().cloned().fold(0.0, f64::max);
         doc.compare(
             Comparison::trend(
@@ -112,35 +125,84 @@ impl Experiment for Lifetime {
                 "sqrt(d/g)",
                 spread,
                 "independent of w",
-                spread <= (3.0 * err).max(0.1 * m),
+                found.len() == ta.len() && spread <= (3.0 * err).max(0.1 * m),
             )
-            .with_note("reproduced if the spread is within 3 standard errors or 10% of the mean"),
+            .with_note(format!(
+                "reproduced if the spread is within 3 standard errors (the largest) or 10% of \
+                 the mean; {}",
+                sweep.note()
+            )),
         );
+        doc.number("T_a_mean_over_w", m);
+        if ta.iter().any(|t| !t.is_finite()) {
+            doc.notes
+                .push("a width without any complete avalanche has no T_a (NaN)".to_string());
+        }
+        // NaN cannot go into a table: a width without avalanches shows T_a = 0 there, with 0
+        // avalanches beside it.
+        let ta_col: Vec<f64> = ta
+            .iter()
+            .map(|t| if t.is_finite() { *t } else { 0.0 })
+            .collect();
         ctx.write_table(
             "lifetime.csv",
             &Table::new()
-                .with("w", "d", p.widths.clone())
-                .with("T_a", "sqrt(d/g)", ta.clone())
+                .with("w", "d", sweep.widths.clone())
+                .with("T_a", "sqrt(d/g)", ta_col.clone())
                 .with("T_a_err", "sqrt(d/g)", ta_err.clone())
-                .with("avalanches", "1", n_runs),
+                .with("avalanches", "1", n_runs)
+                .with("cut", "1", n_cut),
         )?;
         let svg = plot::scatter_svg(&plot::ScatterPlot {
             title: format!(
                 "mean avalanche lifetime T_a (k > {} m g d), H = {}, T = {}",
-                p.threshold, p.release_height, p.feed_interval
+                p.threshold, sweep.release_height, sweep.feed_interval
             ),
             x: plot::Axis::linear("w [d]"),
             y: plot::Axis::linear("T_a [sqrt(d/g)]"),
             groups: vec![plot::Group {
                 label: "T_a".into(),
-                x: p.widths.clone(),
-                y: ta,
+                x: sweep.widths.clone(),
+                y: ta_col,
                 y_err: Some(ta_err),
             }],
+            h_lines: vec![
+                plot::HLine {
+                    y: paper.t_a[0],
+                    label: Some("paper: about 3 to 4".into()),
+                },
+                plot::HLine {
+                    y: paper.t_a[1],
+                    label: None,
+                },
+            ],
             ..Default::default()
         })?;
         ctx.write_svg("lifetime.svg", svg)?;
         ctx.write_result(&doc)?;
         Ok(())
     }
+}
+
+/// The avalanche runs of k_l (side 0) and k_r (side 1) above `threshold` in an observables
+/// table: per run its side, first sample index, length in samples and whether an end of the
+/// series cuts it (1) or not (0).
+fn avalanche_table(series: &Table, threshold: f64) -> Result<Table, ExperimentError> {
+    let mut cols: [Vec<f64>; 4] = Default::default();
+    for (side, name) in ["k_l", "k_r"].into_iter().enumerate() {
+        let runs = avalanche_runs(series.values(name)?, threshold)
+            .map_err(|e| ExperimentError::wrap(format!("avalanche runs of {name}"), e))?;
+        for r in runs {
+            cols[0].push(side as f64);
+            cols[1].push(r.start as f64);
+            cols[2].push(r.len as f64);
+            cols[3].push(if r.is_cut() { 1.0 } else { 0.0 });
+        }
+    }
+    let [side, start, samples, cut] = cols;
+    Ok(Table::new()
+        .with("side", "", side)
+        .with("start", "", start)
+        .with("samples", "", samples)
+        .with("cut", "", cut))
 }

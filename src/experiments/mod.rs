@@ -7,9 +7,12 @@ pub mod fig01_snapshots;
 pub mod fig02_parameters;
 pub mod fig03_apex_series;
 pub mod fig04_spectra;
+pub mod fig05_alpha_vs_interval;
 pub mod fig10_random_feed;
 pub mod fig13_fluctuation;
+pub mod fig14_rescaled_alpha;
 pub mod lifetime;
+pub mod width_interval_sweep;
 
 use crate::experiment::Registry;
 
@@ -20,9 +23,11 @@ pub fn registry() -> Registry {
         &fig02_parameters::Fig02,
         &fig03_apex_series::Fig03,
         &fig04_spectra::Fig04,
+        &fig05_alpha_vs_interval::Fig05,
         &fig10_random_feed::Fig10,
         &fig13_fluctuation::Fig13,
         &lifetime::Lifetime,
+        &fig14_rescaled_alpha::Fig14,
     ])
     .expect("experiment names are unique")
 }
