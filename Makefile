@@ -4,7 +4,7 @@ CARGO ?= cargo
 SANDPILE = $(CARGO) run --release --quiet --
 # The experiments `make report` runs (their quick profiles are timed to fit 30 minutes each),
 # and those that have a target but whose quick profiles are not timed yet.
-FIGURES = fig1 fig2 fig3 fig4 fig10
+FIGURES = fig1 fig2 fig3 fig4 fig8 fig9 modes fig10 fig11 fig12
 UNTIMED = fig13 lifetime
 
 .PHONY: all test build list report golden clean-reports bench $(FIGURES) $(UNTIMED)

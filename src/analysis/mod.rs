@@ -36,9 +36,9 @@ pub use cli::{run_spectrum, spectrum_report, SpectrumArgs, SpectrumReport};
 pub use fit::{fit_power_law, FitWindow, PowerLawFit};
 pub use fluct::{fluctuation, Fluctuation};
 pub use modes::{
-    classify_signs, classify_window, k_series, k_value, mode_before_after, wilson_interval,
-    FromCompetitiveRow, FromModeRow, Mode, ModeParams, Proportion, Share, TransitionTable,
-    WILSON_Z95,
+    classify_active_window, classify_signs, classify_window, correlation_time, k_series, k_value,
+    mode_before_after, mode_switches, phases, wilson_interval, FromCompetitiveRow, FromModeRow,
+    Mode, ModeParams, Phase, Proportion, Share, TransitionTable, WILSON_Z95,
 };
 pub use spectrum::{
     log_bin, mean_power_spectrum, power_spectrum, LogBinnedSpectrum, Spectrum, SpectrumPlan,

@@ -1,6 +1,8 @@
 //! Slope modes: the indicator K(t) of eq. 6, the classification of a window of samples as a
 //! left mode, right mode or competitive state (CS), and the before/after transition table of the
-//! feed-stop experiment (the paper's mode-memory table).
+//! feed-stop experiment (the paper's mode-memory table); for slow feeding, the classification of
+//! a window by its avalanche samples only ([`classify_active_window`]), the phases of a sequence
+//! of window modes and the left/right switches among them; the correlation time of K.
 //!
 //! K(t) = +1 if k_l < k_r, else -1, where k_l and k_r (energy, m g d) are the kinetic energies
 //! of the grains with x < -d and x > d: +1 means avalanches run on the right slope (x > 0).
@@ -208,6 +210,141 @@ pub fn mode_before_after(
         classify_window(&k_l[before.clone()], &k_r[before], params)?,
         classify_window(&k_l[after.clone()], &k_r[after], params)?,
     ))
+}
+
+/// Classifies a window by its avalanche samples only, for slow feeding (the paper's Fig. 9, T = 80,
+/// where the slopes are at rest most of the time and eq. 6 alone would call every quiet sample
+/// K = -1): the samples with max(k_l, k_r) > `active_energy` (m g d) are the active ones; a
+/// window with fewer than `min_active` of them is [`Mode::Still`]; otherwise the K of its active
+/// samples is classified by [`classify_signs`] at `threshold`.
+///
+/// Errors as [`classify_signs`], for unequal or empty series, for `active_energy` < 0 or not
+/// finite, and for `min_active` = 0.
+pub fn classify_active_window(
+    k_l: &[f64],
+    k_r: &[f64],
+    active_energy: f64,
+    min_active: usize,
+    threshold: f64,
+) -> Result<Mode> {
+    check_threshold(threshold)?;
+    check_pair(k_l, k_r)?;
+    if !(active_energy >= 0.0 && active_energy.is_finite()) {
+        return Err(AnalysisError::InvalidParameter {
+            name: "active_energy".into(),
+            value: active_energy,
+            allowed: "0 <= active_energy < inf".into(),
+        });
+    }
+    if min_active == 0 {
+        return Err(AnalysisError::InvalidParameter {
+            name: "min_active".into(),
+            value: 0.0,
+            allowed: "min_active >= 1 samples".into(),
+        });
+    }
+    let k: Vec<f64> = k_l
+        .iter()
+        .zip(k_r)
+        .filter(|(&l, &r)| l.max(r) > active_energy)
+        .map(|(&l, &r)| k_value(l, r))
+        .collect();
+    if k.len() < min_active {
+        return Ok(Mode::Still);
+    }
+    classify_signs(&k, threshold)
+}
+
+/// A run of consecutive windows of the same mode: windows `start..end` (window indices).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Phase {
+    /// First window of the run.
+    pub start: usize,
+    /// One past its last window.
+    pub end: usize,
+    /// The mode of every window in it.
+    pub mode: Mode,
+}
+
+impl Phase {
+    /// Number of windows in the phase.
+    pub fn len(&self) -> usize {
+        self.end - self.start
+    }
+
+    /// True for a phase of no windows (never produced by [`phases`]).
+    pub fn is_empty(&self) -> bool {
+        self.end == self.start
+    }
+}
+
+/// The phases of a sequence of window modes: maximal runs of equal modes, in order.
+pub fn phases(modes: &[Mode]) -> Vec<Phase> {
+    let mut out: Vec<Phase> = Vec::new();
+    for (i, &m) in modes.iter().enumerate() {
+        match out.last_mut() {
+            Some(p) if p.mode == m => p.end = i + 1,
+            _ => out.push(Phase {
+                start: i,
+                end: i + 1,
+                mode: m,
+            }),
+        }
+    }
+    out
+}
+
+/// Mode switches in a sequence of window modes: the number of times a left mode is followed by
+/// a right mode or the reverse, with any competitive or still windows in between (a direct
+/// switch and one through a competitive spell both count once).
+pub fn mode_switches(modes: &[Mode]) -> usize {
+    let mut last: Option<Mode> = None;
+    let mut n = 0;
+    for &m in modes.iter().filter(|m| m.is_mode()) {
+        if last.is_some_and(|l| l != m) {
+            n += 1;
+        }
+        last = Some(m);
+    }
+    n
+}
+
+/// The correlation time of a K series (or any series) sampled every `dt`: the first lag at which
+/// its normalised autocorrelation C(lag) = <(K_i - m)(K_{i+lag} - m)> / var falls below 1/e,
+/// interpolated linearly between samples, in the unit of `dt`. For an exponentially correlated
+/// series C(lag) = exp(-lag dt / tau) it is tau. `None` if the series is constant or C stays above
+/// 1/e up to lag n/2. Errors for a series shorter than 4 samples, non-finite values or dt <= 0.
+pub fn correlation_time(k: &[f64], dt: f64) -> Result<Option<f64>> {
+    check_series("K", k, 4)?;
+    if !(dt > 0.0 && dt.is_finite()) {
+        return Err(AnalysisError::InvalidParameter {
+            name: "dt".into(),
+            value: dt,
+            allowed: "0 < dt < inf".into(),
+        });
+    }
+    let n = k.len();
+    let m = k.iter().sum::<f64>() / n as f64;
+    let var = k.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / n as f64;
+    if var <= 0.0 {
+        return Ok(None);
+    }
+    let target = (-1.0f64).exp();
+    let mut prev = 1.0;
+    for lag in 1..=n / 2 {
+        let c = k[..n - lag]
+            .iter()
+            .zip(&k[lag..])
+            .map(|(a, b)| (a - m) * (b - m))
+            .sum::<f64>()
+            / ((n - lag) as f64 * var);
+        if c < target {
+            let frac = (prev - target) / (prev - c);
+            return Ok(Some((lag as f64 - 1.0 + frac) * dt));
+        }
+        prev = c;
+    }
+    Ok(None)
 }
 
 /// z for a two-sided 95% interval: the 0.975 quantile of the standard normal law.
@@ -496,6 +633,96 @@ mod tests {
             "{e}"
         );
         assert!(mode_before_after(&kl, &kr, 20, 10, 5, &p).is_err());
+    }
+
+    /// Only samples with max(k_l, k_r) above the activity energy count: a window that is quiet
+    /// except for 9 right-slope avalanche samples and 1 left one is a right mode (9/10 >= 0.8),
+    /// though literally (eq. 6 on every sample) it would be a left mode; fewer active samples
+    /// than `min_active` is Still.
+    #[test]
+    fn active_window_ignores_quiet_samples() {
+        let mut kl = vec![0.0; 100];
+        let mut kr = vec![0.0; 100];
+        for i in 0..9 {
+            kr[10 * i] = 5.0;
+        }
+        kl[95] = 2.0;
+        assert_eq!(
+            classify_active_window(&kl, &kr, 1.0, 5, 0.8).unwrap(),
+            Right
+        );
+        assert_eq!(
+            classify_window(&kl, &kr, &ModeParams::default()).unwrap(),
+            Left
+        );
+        // Three more left avalanches: 9 of 13 active samples right (0.69): competitive.
+        kl[91] = 2.0;
+        kl[92] = 2.0;
+        kl[93] = 2.0;
+        assert_eq!(
+            classify_active_window(&kl, &kr, 1.0, 5, 0.8).unwrap(),
+            Competitive
+        );
+        // Below the activity energy nothing counts: 0 active samples of 5 needed.
+        assert_eq!(
+            classify_active_window(&kl, &kr, 10.0, 5, 0.8).unwrap(),
+            Still
+        );
+        for (e, m) in [(-1.0, 1), (f64::NAN, 1), (1.0, 0)] {
+            let err = classify_active_window(&kl, &kr, e, m, 0.8)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains("active_energy") || err.contains("min_active"),
+                "{err}"
+            );
+        }
+    }
+
+    /// Phases are maximal runs; switches count left <-> right changes through anything else.
+    #[test]
+    fn phases_and_switches() {
+        let m = [Right, Right, Competitive, Left, Left, Still, Left, Right];
+        let p = phases(&m);
+        let got: Vec<(usize, usize, Mode)> = p.iter().map(|p| (p.start, p.end, p.mode)).collect();
+        assert_eq!(
+            got,
+            vec![
+                (0, 2, Right),
+                (2, 3, Competitive),
+                (3, 5, Left),
+                (5, 6, Still),
+                (6, 7, Left),
+                (7, 8, Right)
+            ]
+        );
+        assert_eq!(p.iter().map(Phase::len).sum::<usize>(), m.len());
+        assert_eq!(mode_switches(&m), 2);
+        assert_eq!(mode_switches(&[Right, Competitive, Right]), 0);
+        assert_eq!(mode_switches(&[]), 0);
+        assert!(phases(&[]).is_empty());
+    }
+
+    /// An AR(1) series x_{i+1} = a x_i + noise has C(lag) = a^lag, so its correlation time is
+    /// -dt / ln a (here a = 0.95, dt = 2: 38.99); a constant series has none.
+    #[test]
+    fn correlation_time_of_ar1() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let a: f64 = 0.95;
+        let mut x = 0.0;
+        let v: Vec<f64> = (0..200_000)
+            .map(|_| {
+                x = a * x + rng.random_range(-1.0..1.0);
+                x
+            })
+            .collect();
+        let tau = correlation_time(&v, 2.0).unwrap().unwrap();
+        let exact = -2.0 / a.ln();
+        assert!((tau - exact).abs() < 0.05 * exact, "{tau} vs {exact}");
+        assert_eq!(correlation_time(&[1.0; 10], 1.0).unwrap(), None);
+        assert!(correlation_time(&[1.0, 2.0], 1.0).is_err());
+        assert!(correlation_time(&v[..10], 0.0).is_err());
     }
 
     /// Both Wilson bounds solve (p_hat - p)^2 = z^2 p(1-p)/n; known values 0/10 -> [0, 0.2775],

@@ -73,6 +73,31 @@ impl PileRun {
         run_2d(&cfg, &pile_cache_dir()).map_err(|e| ExperimentError::wrap("pile run", e))
     }
 
+    /// Runs the pile with `seed` and also samples the kinetic energy summed in x bins of
+    /// `ke_bin_width` [d] over the table (the space-time map of Fig. 8): returns the observables
+    /// with the map's columns (`ke_x<centre>`, m g d) appended, one row per sample.
+    pub fn observables_with_ke_map(
+        &self,
+        seed: u64,
+        ke_bin_width: f64,
+    ) -> Result<Table, ExperimentError> {
+        let mut cfg = self.config(seed)?;
+        cfg.ke_bin_width = ke_bin_width;
+        cfg.validate()
+            .map_err(|e| ExperimentError::wrap("scene config", e))?;
+        let out =
+            run_2d(&cfg, &pile_cache_dir()).map_err(|e| ExperimentError::wrap("pile run", e))?;
+        let mut table = out.series;
+        let map = out.ke_map.ok_or_else(|| {
+            ExperimentError::wrap("pile run", "no kinetic-energy map (ke_bin_width = 0)")
+        })?;
+        for col in map.columns.into_iter().skip(1) {
+            table.columns.push(col);
+        }
+        table.validate()?;
+        Ok(table)
+    }
+
     /// Samples per series.
     pub fn n_samples(&self) -> usize {
         (self.duration / self.sample_dt).round() as usize
@@ -161,6 +186,14 @@ pub fn mean_sem(v: &[f64]) -> (f64, f64) {
     }
     let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
     (mean, (var / n).sqrt())
+}
+
+/// Sorts shaded intervals (stably) by the position of their label in `order`, so that each label
+/// gets the same shading colour in every plot (colours go by first appearance); labels not in
+/// `order` go last.
+pub fn order_intervals(intervals: &mut [plot::Interval], order: &[&str]) {
+    let rank = |l: &str| order.iter().position(|o| *o == l).unwrap_or(order.len());
+    intervals.sort_by_key(|iv| rank(&iv.label));
 }
 
 /// Whether `v` is strictly increasing.

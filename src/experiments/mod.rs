@@ -3,13 +3,18 @@
 //! result through the framework ([`crate::experiment`]). None owns any physics.
 
 pub mod common;
+pub mod feed_stop;
 pub mod fig01_snapshots;
 pub mod fig02_parameters;
 pub mod fig03_apex_series;
 pub mod fig04_spectra;
+pub mod fig08_ke_map;
+pub mod fig09_slow_modes;
 pub mod fig10_random_feed;
+pub mod fig11_12_slope_state;
 pub mod fig13_fluctuation;
 pub mod lifetime;
+pub mod mode_memory;
 
 use crate::experiment::Registry;
 
@@ -20,7 +25,12 @@ pub fn registry() -> Registry {
         &fig02_parameters::Fig02,
         &fig03_apex_series::Fig03,
         &fig04_spectra::Fig04,
+        &fig08_ke_map::Fig08,
+        &fig09_slow_modes::Fig09,
+        &mode_memory::ModeMemory,
         &fig10_random_feed::Fig10,
+        &fig11_12_slope_state::Fig11,
+        &fig11_12_slope_state::Fig12,
         &fig13_fluctuation::Fig13,
         &lifetime::Lifetime,
     ])
