@@ -4,7 +4,7 @@
 
 use crate::analysis::{self, fit_power_law, log_bin, FitWindow, SpectrumPlan};
 use crate::dem::config::{FeedPoint, PileConfig, Release, SceneConfig};
-use crate::experiment::{plot, ExperimentError, Table};
+use crate::experiment::{plot, scene_size, ExperimentError, Table, TaskSize};
 use crate::simulate::{pile_cache_dir, run_2d, RunOutput};
 use serde::{Deserialize, Serialize};
 
@@ -73,6 +73,36 @@ impl PileRun {
     pub fn run(&self, seed: u64) -> Result<RunOutput<crate::dem::D2>, ExperimentError> {
         let cfg = self.config(seed)?;
         run_2d(&cfg, &pile_cache_dir()).map_err(|e| ExperimentError::wrap("pile run", e))
+    }
+
+    /// The run's size for cost estimates: initial grains x steps ([`scene_size`]).
+    pub fn size(&self) -> Result<TaskSize, ExperimentError> {
+        scene_size(&self.config(0)?).map_err(|e| ExperimentError::wrap("task size", e))
+    }
+
+    /// Runs the pile with `seed` and also samples the kinetic energy summed in x bins of
+    /// `ke_bin_width` [d] over the table (the space-time map of Fig. 8): returns the observables
+    /// with the map's columns (`ke_x<centre>`, m g d) appended, one row per sample.
+    pub fn observables_with_ke_map(
+        &self,
+        seed: u64,
+        ke_bin_width: f64,
+    ) -> Result<Table, ExperimentError> {
+        let mut cfg = self.config(seed)?;
+        cfg.ke_bin_width = ke_bin_width;
+        cfg.validate()
+            .map_err(|e| ExperimentError::wrap("scene config", e))?;
+        let out =
+            run_2d(&cfg, &pile_cache_dir()).map_err(|e| ExperimentError::wrap("pile run", e))?;
+        let mut table = out.series;
+        let map = out.ke_map.ok_or_else(|| {
+            ExperimentError::wrap("pile run", "no kinetic-energy map (ke_bin_width = 0)")
+        })?;
+        for col in map.columns.into_iter().skip(1) {
+            table.columns.push(col);
+        }
+        table.validate()?;
+        Ok(table)
     }
 
     /// Samples per series.
@@ -165,6 +195,14 @@ pub fn mean_sem(v: &[f64]) -> (f64, f64) {
     (mean, (var / n).sqrt())
 }
 
+/// Sorts shaded intervals (stably) by the position of their label in `order`, so that each label
+/// gets the same shading colour in every plot (colours go by first appearance); labels not in
+/// `order` go last.
+pub fn order_intervals(intervals: &mut [plot::Interval], order: &[&str]) {
+    let rank = |l: &str| order.iter().position(|o| *o == l).unwrap_or(order.len());
+    intervals.sort_by_key(|iv| rank(&iv.label));
+}
+
 /// Whether `v` is strictly increasing.
 pub fn increasing(v: &[f64]) -> bool {
     v.windows(2).all(|w| w[1] > w[0])
@@ -197,13 +235,11 @@ pub fn width_sweep(
             dt: None,
             sleep,
         };
-        run.config(0)?;
+        let size = run.size()?;
         for r in 0..replicas {
-            tasks.push(crate::experiment::Task::with_data(
-                format!("w={w}"),
-                r,
-                run.clone(),
-            ));
+            tasks.push(
+                crate::experiment::Task::with_data(format!("w={w}"), r, run.clone()).sized(size),
+            );
         }
     }
     let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed))?;
