@@ -378,14 +378,14 @@ fn write_outputs(
             })
             .collect();
         let what = if spread {
-            "mean of the replicas' own fits, error: standard error over replicas (none for one)"
+            "replicas' own fits, spread error bars"
         } else {
-            "fit of the replica-averaged spectrum, error: the fit's standard error"
+            "fit error bars"
         };
         let svg = plot::scatter_svg(&plot::ScatterPlot {
             title: format!(
-                "alpha of x_top against T, H = {}, fit {}..{} ({what})",
-                p.release_height, p.fit[0], p.fit[1]
+                "alpha of x_top against T, H = {} ({what})",
+                p.release_height
             ),
             x: plot::Axis::log("T [sqrt(d/g)]"),
             y: plot::Axis::linear("alpha"),

@@ -251,18 +251,25 @@ impl Experiment for Fig14 {
             );
         }
         let collapse = match (before.rms, after.rms) {
-            (Some(b), Some(a)) if b > 0.0 => Comparison::trend(
-                "spread after / spread before rescaling",
-                "",
-                a / b,
-                "the curves for different w collapse",
-                a < b,
-            )
-            .with_note(format!(
-                "reproduced if rescaling lowers the spread; before {b:.3} ({}), after {a:.3} ({})",
-                describe(&before),
-                describe(&after)
-            )),
+            (Some(b), Some(a)) if b > 0.0 => {
+                let (ratio, err) = ratio_with_error(a, after.n_pairs, b, before.n_pairs);
+                Comparison::trend(
+                    "spread after / spread before rescaling",
+                    "",
+                    ratio,
+                    "the curves for different w collapse",
+                    ratio + 2.0 * err < 1.0,
+                )
+                .with_err(err)
+                .with_note(format!(
+                    "reproduced if the ratio is below 1 by more than 2 of its standard errors \
+                     (each spread a root mean square of n differences, counted from both \
+                     curves of a pair: relative error ~ 1/sqrt(n)); before {b:.3} ({}), after \
+                     {a:.3} ({})",
+                    describe(&before),
+                    describe(&after)
+                ))
+            }
             _ => Comparison::info("spread after / spread before rescaling", "", nan).with_note(
                 "not measurable: the curves do not overlap in x (before or after), so there \
                  is nothing to compare at equal x",
@@ -308,5 +315,33 @@ impl Experiment for Fig14 {
         );
         ctx.write_result(&doc)?;
         Ok(())
+    }
+}
+
+/// The ratio `a / b` of two root-mean-square spreads over `n_a` and `n_b` differences, and its
+/// standard error. Each difference is counted from both curves of its pair, so about n / 2 are
+/// independent; the root mean square of m independent normal differences has relative error
+/// 1 / sqrt(2 m), i.e. 1 / sqrt(n) here, and the two relative errors add in quadrature.
+fn ratio_with_error(a: f64, n_a: usize, b: f64, n_b: usize) -> (f64, f64) {
+    let ratio = a / b;
+    let rel = (1.0 / n_a as f64 + 1.0 / n_b as f64).sqrt();
+    (ratio, ratio * rel)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Equal spreads over 16 and 22 differences: ratio 1 with error sqrt(1/16 + 1/22) = 0.33;
+    /// so a ratio of 0.3 (0.3 + 2 x 0.1 < 1) would count as a collapse, 0.9 would not.
+    #[test]
+    fn ratio_error_from_the_number_of_differences() {
+        let (r, e) = ratio_with_error(0.5, 16, 0.5, 22);
+        assert_eq!(r, 1.0);
+        assert!((e - (1.0f64 / 16.0 + 1.0 / 22.0).sqrt()).abs() < 1e-15);
+        let (r, e) = ratio_with_error(0.3, 16, 1.0, 22);
+        assert!(r + 2.0 * e < 1.0);
+        let (r, e) = ratio_with_error(0.9, 16, 1.0, 22);
+        assert!(r + 2.0 * e >= 1.0);
     }
 }
