@@ -205,8 +205,8 @@ impl Experiment for Fig08 {
             );
             let svg = plot::time_series_svg(&plot::TimeSeriesPlot {
                 title: format!(
-                    "replica {r}: -k_l and k_r, w = {}, T = {}; modes of windows of {} ({n_sw} \
-                     switches)",
+                    "replica {r}: -k_l and k_r, w = {}, T = {}; modes of windows of {}, \
+                     switches: {n_sw}",
                     p.width, p.feed_interval, p.mode_window
                 ),
                 y: plot::Axis::linear("kinetic energy [m g d]"),
@@ -327,7 +327,7 @@ impl Fig08 {
         }
         plot::heat_map_svg(&plot::HeatMap {
             title: format!(
-                "replica {r}: kinetic energy per {} d bin, w = {}, H = {}, T = {}",
+                "replica {r}: KE per {} d bin, w = {}, H = {}, T = {}",
                 p.ke_bin_width, p.width, p.release_height, p.feed_interval
             ),
             colour_label: format!("kinetic energy [m g d], mean over {row_time}"),

@@ -72,6 +72,7 @@ struct SlopeNumbers {
     quiet_fraction: f64,
     longest_zero: f64,
     mean: f64,
+    median: f64,
     std: f64,
     max: f64,
 }
@@ -175,11 +176,19 @@ fn run_slope(
     let total = all.len() as f64;
     let mean = all.iter().sum::<f64>() / total;
     let std = (all.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / total).sqrt();
+    let mut sorted = all.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = if sorted.len() % 2 == 1 {
+        sorted[sorted.len() / 2]
+    } else {
+        0.5 * (sorted[sorted.len() / 2 - 1] + sorted[sorted.len() / 2])
+    };
     let numbers = SlopeNumbers {
         zero_fraction: zero_n / total,
         quiet_fraction: quiet_n / total,
         longest_zero: longest as f64 * p.sample_dt,
         mean,
+        median,
         std,
         max: all.iter().cloned().fold(0.0, f64::max),
     };
@@ -231,6 +240,7 @@ fn run_slope(
     doc.number("quiet_fraction", numbers.quiet_fraction);
     doc.number("longest_zero", numbers.longest_zero);
     doc.number("k_l_mean", numbers.mean);
+    doc.number("k_l_median", numbers.median);
     doc.number("k_l_std", numbers.std);
     doc.number("k_l_max", numbers.max);
     doc.number("grains_first_tenth", g0);
@@ -264,6 +274,24 @@ impl Experiment for Fig11 {
             })
         };
         let (zero20, std20, w20) = (num("zero_fraction")?, num("k_l_std")?, num("width")?);
+        let (mean20, median20) = (num("k_l_mean")?, num("k_l_median")?);
+        doc.compare(
+            Comparison::trend(
+                format!(
+                    "mean of k_l: Fig. 11 (w = {}) over Fig. 12 (w = {w20})",
+                    p.width
+                ),
+                "",
+                ours.mean / mean20,
+                "Fig. 11: k_l small on average",
+                ours.mean < mean20,
+            )
+            .with_note(format!(
+                "mean {:.4} (w = {}) and {mean20:.4} (w = {w20}); medians {:.4} and \
+                 {median20:.4}; reproduced if the mean is smaller on the wide table",
+                ours.mean, p.width, ours.median
+            )),
+        );
         let ratio = std20 / ours.std;
         let far = paper.far_larger_ratio.unwrap_or(2.0);
         doc.compare(
