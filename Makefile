@@ -36,6 +36,11 @@ golden:
 	-$(CARGO) test --test golden
 	@echo "review: cargo insta review   (or accept all: INSTA_UPDATE=always cargo test --test golden)"
 
+# Speed against error (dt and sleeping, against wall time): reports/$(PROFILE)/speed_vs_error/.
+.PHONY: speed-vs-error
+speed-vs-error: build
+	$(SANDPILE) run $@ --profile $(PROFILE)
+
 clean-reports:
 	rm -rf reports/ci reports/paper
 

@@ -10,6 +10,7 @@ pub mod fig04_spectra;
 pub mod fig10_random_feed;
 pub mod fig13_fluctuation;
 pub mod lifetime;
+pub mod speed_vs_error;
 
 use crate::experiment::Registry;
 
@@ -23,6 +24,7 @@ pub fn registry() -> Registry {
         &fig10_random_feed::Fig10,
         &fig13_fluctuation::Fig13,
         &lifetime::Lifetime,
+        &speed_vs_error::SpeedVsError,
     ])
     .expect("experiment names are unique")
 }
