@@ -18,6 +18,7 @@ pub mod fig14_rescaled_alpha;
 pub mod lifetime;
 pub mod mode_memory;
 pub mod width_interval_sweep;
+pub mod speed_vs_error;
 
 use crate::experiment::Registry;
 
@@ -38,6 +39,7 @@ pub fn registry() -> Registry {
         &fig13_fluctuation::Fig13,
         &lifetime::Lifetime,
         &fig14_rescaled_alpha::Fig14,
+        &speed_vs_error::SpeedVsError,
     ])
     .expect("experiment names are unique")
 }
