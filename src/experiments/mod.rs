@@ -17,8 +17,8 @@ pub mod fig13_fluctuation;
 pub mod fig14_rescaled_alpha;
 pub mod lifetime;
 pub mod mode_memory;
-pub mod width_interval_sweep;
 pub mod speed_vs_error;
+pub mod width_interval_sweep;
 
 use crate::experiment::Registry;
 
