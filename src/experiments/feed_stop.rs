@@ -25,7 +25,7 @@ use crate::dem::config::FeedPoint;
 use crate::dem::scene::Scene;
 use crate::dem::sleep::SleepConfig;
 use crate::dem::D2;
-use crate::experiment::{ExperimentError, Table};
+use crate::experiment::{ExperimentError, Table, TaskSize};
 use crate::observe::sample;
 use crate::simulate::{pile_cache_dir, prepared_scene_2d};
 use serde::{Deserialize, Serialize};
@@ -128,6 +128,15 @@ impl FeedStop {
             );
         }
         Ok(())
+    }
+
+    /// The chain's size for cost estimates ([`PileRun::size`]): the initial pile's grains times
+    /// the steps of the feeding phases (warm-up, `stops` x tau_f, the last tau_m). The waits are
+    /// left out: their grains sleep, and a still pile costs nothing.
+    pub fn size(&self) -> Result<TaskSize, ExperimentError> {
+        let mut run = self.pile();
+        run.duration = self.stops as f64 * self.tau_f + self.tau_m;
+        run.size()
     }
 
     /// Samples in a window of tau_m.
@@ -316,6 +325,20 @@ mod tests {
         let again = fs.run_chain_in(3, &dir).unwrap();
         assert!(t.bit_eq(&again));
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// The declared size counts the feeding phases only (warm-up 10 + 2 x tau_f 20 + tau_m 10
+    /// = 60 time units of steps), with the grains of the pile the chain starts from.
+    #[test]
+    fn size_counts_the_feeding_phases() {
+        let fs = tiny();
+        let size = fs.size().unwrap();
+        let pile = fs.pile().size().unwrap();
+        let dt = fs.pile().config(0).unwrap().time_step();
+        assert_eq!(size.grains, pile.grains);
+        assert!(size.grains > 0.0);
+        assert_eq!(size.steps, (60.0 / dt).ceil());
+        assert!(!size.sleep);
     }
 
     /// Bad settings name their field.

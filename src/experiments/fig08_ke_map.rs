@@ -132,8 +132,9 @@ impl Experiment for Fig08 {
                 ),
             ));
         }
+        let size = run.size()?; // for `sandpile plan`'s cost estimate
         let tasks = (0..p.replicas)
-            .map(|r| Task::with_data("map", r, run.clone()))
+            .map(|r| Task::with_data("map", r, run.clone()).sized(size))
             .collect();
         let bin = p.ke_bin_width;
         let tables = ctx.run_tasks(tasks, |t| t.data.observables_with_ke_map(t.seed, bin))?;

@@ -129,8 +129,9 @@ impl Experiment for Fig09 {
                 ),
             ));
         }
+        let size = run.size()?; // for `sandpile plan`'s cost estimate
         let tasks = (0..p.replicas)
-            .map(|r| Task::with_data("series", r, run.clone()))
+            .map(|r| Task::with_data("series", r, run.clone()).sized(size))
             .collect();
         let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed))?;
 

@@ -122,8 +122,9 @@ fn run_slope(
             ));
         }
     }
+    let size = run.size()?; // for `sandpile plan`'s cost estimate
     let tasks = (0..p.replicas)
-        .map(|r| Task::with_data(format!("w={}", p.width), r, run.clone()))
+        .map(|r| Task::with_data(format!("w={}", p.width), r, run.clone()).sized(size))
         .collect();
     let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed))?;
 

@@ -191,8 +191,9 @@ impl Experiment for ModeMemory {
             threshold: p.threshold,
             rest_energy: 0.0,
         };
+        let size = chain.size()?; // for `sandpile plan`'s cost estimate
         let tasks = (0..p.chains)
-            .map(|r| Task::with_data("chain", r, chain.clone()))
+            .map(|r| Task::with_data("chain", r, chain.clone()).sized(size))
             .collect();
         let tables = ctx.run_tasks(tasks, |t| t.data.run_chain(t.seed))?;
 

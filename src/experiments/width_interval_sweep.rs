@@ -88,8 +88,9 @@ where
         }
         let run = runs.pile(point);
         run.config(0)?; // a bad profile fails before any task runs
+        let size = run.size()?; // for `sandpile plan`'s cost estimate
         for r in 0..point.replicas {
-            tasks.push(Task::with_data(point.label.clone(), r, run.clone()));
+            tasks.push(Task::with_data(point.label.clone(), r, run.clone()).sized(size));
         }
     }
     let mut tables = ctx.run_tasks(tasks, |t| task(t.data, t.seed))?.into_iter();
