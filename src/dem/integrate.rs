@@ -27,7 +27,7 @@ use super::error::DemError;
 use super::force::{evaluate, Work};
 use super::grain::Grains;
 use super::neighbor::{NeighborList, PairState};
-use super::sleep::{self, SleepConfig, SleepRecord, SleepState, AWAKE, BOUNDARY};
+use super::sleep::{self, SleepConfig, SleepRecord, SleepState, AWAKE};
 use super::wall::Wall;
 
 /// Time steps per shortest collision in the default dt. Measured worst relative error of e over
@@ -248,19 +248,13 @@ impl<D: Dim> World<D> {
     /// Restores sleep states saved by [`World::sleep_records`] (after [`World::set_grains`]).
     pub fn set_sleep_records(&mut self, records: &[SleepRecord]) {
         let slot = self.grains.slots_by_id();
-        for &(id, asleep, still, boundary) in records {
-            if let Some(&i) = slot.get(&id) {
+        for r in records {
+            if let Some(&i) = slot.get(&r.id) {
                 if self.grains.is_fixed(i) {
                     continue;
                 }
-                self.sleep.asleep[i] = asleep;
-                self.sleep.still[i] = still;
-                self.sleep.flag[i] = match (asleep, boundary) {
-                    (false, _) => AWAKE,
-                    (true, true) => BOUNDARY,
-                    (true, false) => 0,
-                };
-                if asleep {
+                self.sleep.restore(i, r);
+                if r.asleep {
                     self.grains.v[i] = D::Vector::zero();
                     self.grains.w[i] = D::AngVector::zero();
                 }
@@ -408,7 +402,14 @@ impl<D: Dim> World<D> {
         }
         work.clear_onset();
         if self.sleep.enabled() {
-            sleep::update(&mut self.sleep, g, &mut work.vp, &mut work.wp, dt);
+            sleep::update(
+                &mut self.sleep,
+                g,
+                &mut work.vp,
+                &mut work.wp,
+                dt,
+                self.steps,
+            );
         }
         self.t += dt;
         self.steps += 1;

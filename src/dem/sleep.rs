@@ -23,6 +23,31 @@
 //!   advances time and the step count to the next feed event (or sample) directly, with the same
 //!   repeated additions of dt as stepping, so feed and sample times stay exact.
 //!
+//!
+//! # Freezing of long-buried grains (the paper's 3D cost saving; [`FreezeConfig`], off by default)
+//! The paper fixes "the positions of grains that stayed inside the pile for a long time" in its 3D
+//! runs. Here a frozen grain is a sleeping grain that its contacts never wake:
+//! - **Burial**: the *local surface* above a grain is the highest top (centre height + radius) of
+//!   the pile's grains (fixed grains, and mobile grains with a contact) whose centres lie within
+//!   [`SURFACE_PROBE_RADIUS`] = 1 d horizontally of the grain's centre; the grain's *depth* is that
+//!   height minus its centre's height ([`burial_depths`]).
+//! - **Checks**: every `freeze.check_interval` (at the steps whose index is a multiple of that
+//!   interval in steps) each mobile grain, awake or asleep, is tested: it is *buried and still*
+//!   if its depth exceeds `freeze.depth` and its speed |v| and rim speed r |w| are below
+//!   `freeze.speed` (a sleeper's are zero). A grain found buried and still at every check for
+//!   `freeze.time` in a row freezes: its velocity and spin are set to zero and it sleeps. (Unlike
+//!   falling asleep, this needs no balance of forces: in a fed pile the pressure waves of the
+//!   impacts keep the deep grains' net forces fluctuating above the sleep thresholds, so that they
+//!   are woken again and again, but they do not move.)
+//! - **While frozen**: it is a plain sleeper (flag 0: its contacts with other sleepers, frozen and
+//!   fixed grains are not evaluated, those with awake grains are, with its velocity zero), but the
+//!   wake rules (a) and (b) do not apply to it: it acts as a fixed grain.
+//! - **Thawing**: at a check, a frozen grain whose depth is no longer above `freeze.depth` (an
+//!   avalanche eroded the surface above it) becomes a plain sleeper again, which the wake rules
+//!   then govern; it must be buried and still for `freeze.time` again to refreeze.
+//!
+//! A fully still scene skips its steps and with them the checks: nothing moves then.
+//!
 //! Everything here is a deterministic function of the state: the same inputs give the same bits.
 
 use super::dim::{Dim, Linear};
@@ -47,7 +72,46 @@ pub struct SleepConfig {
     /// Net force (and net torque / r) on a boundary sleeper above which it wakes [m_i g]. Default
     /// 0.3; must be >= `force`.
     pub wake_force: f64,
+    /// Freezing of long-buried sleepers (the `[sleep.freeze]` table). Default: off.
+    pub freeze: FreezeConfig,
 }
+
+/// The `[sleep.freeze]` section of a scene config: when a grain is frozen (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FreezeConfig {
+    /// Whether buried, still grains freeze. Default false (the physics tests run without); needs
+    /// `sleep.enabled`.
+    pub enabled: bool,
+    /// Depth below the local surface beyond which a grain counts as buried [d]. Default 2 (the
+    /// grain's centre more than two grain layers below the top of its column; the 3D pile of
+    /// w = 30 is only about four layers high, and its avalanches move the top layer).
+    pub depth: f64,
+    /// Speed below which a buried grain counts as still, for |v| and for the rim speed r |w|
+    /// [sqrt(g d)]. Default 0.01 (as `sleep.speed`).
+    pub speed: f64,
+    /// How long a grain must be found buried and still, at every check, before it freezes
+    /// [sqrt(d/g)]. Default 20 (ten feed intervals at T = 2).
+    pub time: f64,
+    /// Interval between checks [sqrt(d/g)]. Default 0.5 (a check costs one pass over the grains;
+    /// a grain eroded free stays frozen at most this long).
+    pub check_interval: f64,
+}
+
+impl Default for FreezeConfig {
+    fn default() -> Self {
+        FreezeConfig {
+            enabled: false,
+            depth: 2.0,
+            speed: 0.01,
+            time: 20.0,
+            check_interval: 0.5,
+        }
+    }
+}
+
+/// Horizontal radius of the column whose highest grain is a grain's local surface [d].
+pub const SURFACE_PROBE_RADIUS: f64 = 1.0;
 
 impl Default for SleepConfig {
     fn default() -> Self {
@@ -57,6 +121,7 @@ impl Default for SleepConfig {
             force: 0.1,
             time: 1.0,
             wake_force: 0.3,
+            freeze: FreezeConfig::default(),
         }
     }
 }
@@ -82,6 +147,18 @@ impl SleepConfig {
                 format!(">= sleep.force = {}", self.force),
             ));
         }
+        let f = &self.freeze;
+        pos("sleep.freeze.depth", f.depth)?;
+        pos("sleep.freeze.speed", f.speed)?;
+        pos("sleep.freeze.time", f.time)?;
+        pos("sleep.freeze.check_interval", f.check_interval)?;
+        if f.enabled && !self.enabled {
+            return Err(DemError::config(
+                "sleep.freeze.enabled",
+                f.enabled,
+                "false unless sleep.enabled = true (a frozen grain is a sleeping grain)",
+            ));
+        }
         Ok(())
     }
 }
@@ -104,6 +181,11 @@ pub struct SleepState {
     pub asleep: Vec<bool>,
     /// How long each awake grain has been still [sqrt(d/g)].
     pub still: Vec<f64>,
+    /// Whether each sleeper is frozen (never woken by its contacts; only meaningful while asleep).
+    pub frozen: Vec<bool>,
+    /// How long each unfrozen grain has been found buried and still at the freeze checks
+    /// [sqrt(d/g)].
+    pub buried: Vec<f64>,
     /// Set by the force loop: the sleeper touches an awake grain now.
     pub touches_awake: Vec<bool>,
     /// Set by the force loop: the sleeper must wake.
@@ -117,10 +199,34 @@ pub struct SleepState {
     pub slept: u64,
     /// Grains woken so far.
     pub woken: u64,
+    /// Grains frozen so far (a grain that thaws and freezes again counts twice; a frozen awake
+    /// grain also counts in `slept`).
+    pub froze: u64,
+    /// Frozen grains thawed so far (eroded free).
+    pub thawed: u64,
+    /// Scratch: burial depths of the last check.
+    depth: Vec<f64>,
 }
 
-/// One grain's sleep state as saved in a state file: (id, asleep, still time, boundary).
-pub type SleepRecord = (u32, bool, f64, bool);
+/// One grain's sleep state as saved in a state file. Files written before freezing existed hold
+/// `[id, asleep, still, boundary]` arrays, which read with `frozen` false and `buried` 0.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SleepRecord {
+    /// The grain's id.
+    pub id: u32,
+    /// Whether it sleeps.
+    pub asleep: bool,
+    /// Its still time [sqrt(d/g)].
+    pub still: f64,
+    /// Whether it is a boundary sleeper.
+    pub boundary: bool,
+    /// Whether it is frozen.
+    #[serde(default)]
+    pub frozen: bool,
+    /// Its buried-and-still time [sqrt(d/g)].
+    #[serde(default)]
+    pub buried: f64,
+}
 
 impl SleepState {
     /// Whether sleeping is on.
@@ -134,6 +240,8 @@ impl SleepState {
         self.flag.push(if fixed { 0 } else { AWAKE });
         self.asleep.push(false);
         self.still.push(0.0);
+        self.frozen.push(false);
+        self.buried.push(0.0);
         self.touches_awake.push(false);
         self.wake.push(false);
     }
@@ -143,6 +251,8 @@ impl SleepState {
         self.flag.clear();
         self.asleep.clear();
         self.still.clear();
+        self.frozen.clear();
+        self.buried.clear();
         self.touches_awake.clear();
         self.wake.clear();
         for f in fixed {
@@ -157,6 +267,8 @@ impl SleepState {
                 self.flag[new] = self.flag[old];
                 self.asleep[new] = self.asleep[old];
                 self.still[new] = self.still[old];
+                self.frozen[new] = self.frozen[old];
+                self.buried[new] = self.buried[old];
                 self.touches_awake[new] = self.touches_awake[old];
                 self.wake[new] = self.wake[old];
             }
@@ -165,6 +277,8 @@ impl SleepState {
         self.flag.truncate(n);
         self.asleep.truncate(n);
         self.still.truncate(n);
+        self.frozen.truncate(n);
+        self.buried.truncate(n);
         self.touches_awake.truncate(n);
         self.wake.truncate(n);
     }
@@ -187,38 +301,64 @@ impl SleepState {
         self.asleep.iter().filter(|&&a| a).count()
     }
 
-    /// The state of the sleeping or partly still grains, for state files.
+    /// Number of frozen grains.
+    pub fn frozen_count(&self) -> usize {
+        (0..self.asleep.len())
+            .filter(|&i| self.asleep[i] && self.frozen[i])
+            .count()
+    }
+
+    /// The state of the sleeping, partly still or partly buried grains, for state files.
     pub fn records(&self, ids: &[u32]) -> Vec<SleepRecord> {
         (0..self.flag.len())
-            .filter(|&i| self.asleep[i] || self.still[i] > 0.0)
-            .map(|i| {
-                (
-                    ids[i],
-                    self.asleep[i],
-                    self.still[i],
-                    self.flag[i] & BOUNDARY != 0,
-                )
+            .filter(|&i| self.asleep[i] || self.still[i] > 0.0 || self.buried[i] > 0.0)
+            .map(|i| SleepRecord {
+                id: ids[i],
+                asleep: self.asleep[i],
+                still: self.still[i],
+                boundary: self.flag[i] & BOUNDARY != 0,
+                frozen: self.asleep[i] && self.frozen[i],
+                buried: self.buried[i],
             })
             .collect()
+    }
+
+    /// Restores slot `i` from its record (the grain's velocities are the caller's).
+    pub fn restore(&mut self, i: usize, r: &SleepRecord) {
+        self.asleep[i] = r.asleep;
+        self.still[i] = r.still;
+        self.frozen[i] = r.asleep && r.frozen;
+        self.buried[i] = r.buried;
+        self.flag[i] = match (r.asleep, r.boundary) {
+            (false, _) => AWAKE,
+            (true, true) => BOUNDARY,
+            (true, false) => 0,
+        };
     }
 }
 
 /// The sleep bookkeeping after a step's final kick (see the module doc): wakes the sleepers the
-/// force loop marked or whose net force is unbalanced, puts still grains to sleep, and sets the
-/// flags the next force evaluation reads. `vp`, `wp` are the integrator's predicted velocities
-/// (zeroed for new sleepers, which the force loop must see at rest).
+/// force loop marked or whose net force is unbalanced, puts still grains to sleep, freezes and
+/// thaws buried grains at the check steps, and sets the flags the next force evaluation reads.
+/// `vp`, `wp` are the integrator's predicted velocities (zeroed for new sleepers, which the force
+/// loop must see at rest); `step` is the index of the step just taken (0 for the first).
 pub fn update<D: Dim>(
     sleep: &mut SleepState,
     grains: &mut Grains<D>,
     vp: &mut [D::Vector],
     wp: &mut [D::AngVector],
     dt: f64,
+    step: u64,
 ) {
     let cfg = sleep.config;
+    let freezing = cfg.freeze.enabled;
     let n = grains.len();
     let mut changed = false;
     for i in 0..n {
         if !sleep.asleep[i] {
+            continue;
+        }
+        if freezing && sleep.frozen[i] {
             continue;
         }
         let mut wake = sleep.wake[i];
@@ -255,6 +395,7 @@ pub fn update<D: Dim>(
         sleep.still[i] += dt;
         if sleep.still[i] >= cfg.time {
             sleep.asleep[i] = true;
+            sleep.frozen[i] = false;
             grains.v[i] = D::Vector::zero();
             grains.w[i] = D::AngVector::zero();
             vp[i] = D::Vector::zero();
@@ -263,12 +404,18 @@ pub fn update<D: Dim>(
             changed = true;
         }
     }
+    if freezing {
+        let every = ((cfg.freeze.check_interval / dt).round() as u64).max(1);
+        if step.is_multiple_of(every) {
+            changed |= freeze_check(sleep, grains, vp, wp, every as f64 * dt);
+        }
+    }
     for i in 0..n {
         sleep.flag[i] = if grains.is_fixed(i) {
             0
         } else if !sleep.asleep[i] {
             AWAKE
-        } else if sleep.touches_awake[i] {
+        } else if sleep.touches_awake[i] && !(freezing && sleep.frozen[i]) {
             BOUNDARY
         } else {
             0
@@ -278,5 +425,262 @@ pub fn update<D: Dim>(
     }
     if changed {
         sleep.rebuild_moving();
+    }
+}
+
+/// The freeze check (see the module doc), `interval` [sqrt(d/g)] after the previous one: freezes
+/// the grains found buried and still for `freeze.time`, thaws the frozen grains no longer buried.
+/// Returns whether an awake grain froze (the list of moving grains must be rebuilt).
+fn freeze_check<D: Dim>(
+    sleep: &mut SleepState,
+    grains: &mut Grains<D>,
+    vp: &mut [D::Vector],
+    wp: &mut [D::AngVector],
+    interval: f64,
+) -> bool {
+    let cfg = sleep.config.freeze;
+    let mut depth = std::mem::take(&mut sleep.depth);
+    burial_depths(grains, SURFACE_PROBE_RADIUS, &mut depth);
+    let s2 = cfg.speed * cfg.speed;
+    let mut changed = false;
+    for i in 0..grains.len() {
+        if grains.is_fixed(i) {
+            continue;
+        }
+        let deep = depth[i] > cfg.depth;
+        if sleep.asleep[i] && sleep.frozen[i] {
+            if !deep {
+                sleep.frozen[i] = false;
+                sleep.buried[i] = 0.0;
+                sleep.thawed += 1;
+            }
+            continue;
+        }
+        let r = grains.r[i];
+        let still = grains.v[i].norm2() < s2 && grains.w[i].norm2() * (r * r) < s2;
+        if !(deep && still) {
+            sleep.buried[i] = 0.0;
+            continue;
+        }
+        sleep.buried[i] += interval;
+        if sleep.buried[i] >= cfg.time {
+            if !sleep.asleep[i] {
+                sleep.asleep[i] = true;
+                sleep.slept += 1;
+                changed = true;
+            }
+            sleep.frozen[i] = true;
+            sleep.buried[i] = 0.0;
+            sleep.froze += 1;
+            grains.v[i] = D::Vector::zero();
+            grains.w[i] = D::AngVector::zero();
+            vp[i] = D::Vector::zero();
+            wp[i] = D::AngVector::zero();
+        }
+    }
+    sleep.depth = depth;
+    changed
+}
+
+/// The depth [d] of every grain below its local surface: the highest top (centre height +
+/// radius) of the pile's grains (fixed grains and mobile grains with a contact) whose centres lie
+/// within `probe` [d] horizontally of the grain's centre, minus the grain's centre height. A pile
+/// grain's own top counts, so its depth is at least its radius; a grain with no pile grain in its
+/// column (one in flight off the pile's edge) gets -inf. Cost: one pass over the grains through
+/// a horizontal grid of `probe`-sized cells.
+pub fn burial_depths<D: Dim>(grains: &Grains<D>, probe: f64, out: &mut Vec<f64>) {
+    let n = grains.len();
+    out.clear();
+    out.resize(n, f64::NEG_INFINITY);
+    let horizontal = D::D - 1;
+    let coord = |i: usize, k: usize| -> f64 {
+        if k < horizontal {
+            D::get(grains.x[i], k)
+        } else {
+            0.0
+        }
+    };
+    let pile: Vec<usize> = (0..n)
+        .filter(|&i| grains.is_fixed(i) || grains.n_contacts[i] > 0)
+        .collect();
+    if pile.is_empty() || !(probe > 0.0) {
+        return;
+    }
+    // Grid over the pile grains' horizontal bounding box (the second axis is one cell in 2D).
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for &i in &pile {
+        for k in 0..2 {
+            lo[k] = lo[k].min(coord(i, k));
+            hi[k] = hi[k].max(coord(i, k));
+        }
+    }
+    // Cells at least `probe` wide (the 3 x 3 block around a grain's cell then holds its whole
+    // column), coarsened if stray grains stretch the box (the result does not depend on it).
+    let mut size = probe;
+    let cells = |k: usize, size: f64| ((hi[k] - lo[k]) / size).floor() as usize + 1;
+    while cells(0, size) * cells(1, size) > 4 * pile.len() + 64 {
+        size *= 2.0;
+    }
+    let (nx, ny) = (cells(0, size), cells(1, size));
+    let cell_of = |i: usize| -> Option<(usize, usize)> {
+        let cx = ((coord(i, 0) - lo[0]) / size).floor();
+        let cy = ((coord(i, 1) - lo[1]) / size).floor();
+        (cx >= 0.0 && cy >= 0.0 && (cx as usize) < nx && (cy as usize) < ny)
+            .then(|| (cx as usize, cy as usize))
+    };
+    // Counting sort of the pile grains into cells (CSR), ascending slots within a cell.
+    let mut start = vec![0u32; nx * ny + 1];
+    for &i in &pile {
+        if let Some((cx, cy)) = cell_of(i) {
+            start[cy * nx + cx + 1] += 1;
+        }
+    }
+    for c in 0..nx * ny {
+        start[c + 1] += start[c];
+    }
+    let mut fill = start.clone();
+    let mut members = vec![0u32; start[nx * ny] as usize];
+    for &i in &pile {
+        if let Some((cx, cy)) = cell_of(i) {
+            let c = cy * nx + cx;
+            members[fill[c] as usize] = i as u32;
+            fill[c] += 1;
+        }
+    }
+    let p2 = probe * probe;
+    for i in 0..n {
+        let (xi, yi) = (coord(i, 0), coord(i, 1));
+        let cx = ((xi - lo[0]) / size).floor();
+        let cy = ((yi - lo[1]) / size).floor();
+        let mut top = f64::NEG_INFINITY;
+        for gy in [cy - 1.0, cy, cy + 1.0] {
+            if gy < 0.0 || gy >= ny as f64 {
+                continue;
+            }
+            for gx in [cx - 1.0, cx, cx + 1.0] {
+                if gx < 0.0 || gx >= nx as f64 {
+                    continue;
+                }
+                let c = gy as usize * nx + gx as usize;
+                for &j in &members[start[c] as usize..start[c + 1] as usize] {
+                    let j = j as usize;
+                    let (dx, dy) = (coord(j, 0) - xi, coord(j, 1) - yi);
+                    if dx * dx + dy * dy <= p2 {
+                        top = top.max(D::height(grains.x[j]) + grains.r[j]);
+                    }
+                }
+            }
+        }
+        out[i] = top - D::height(grains.x[i]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::dim::{Vec2, Vec3, D2, D3};
+
+    /// The depth below the local surface of a vertical stack of five touching diameter-1 grains
+    /// is, for the k-th from the bottom, (top of the stack) - (its centre) = 5 - (k + 0.5); a pile
+    /// grain 1.5 d to the side does not count (outside the 1 d column), one 0.9 d to the side
+    /// does, and a grain in flight above the stack is not part of the surface.
+    #[test]
+    fn burial_depth_of_a_stack() {
+        let mut g = Grains::<D2>::default();
+        for k in 0..5 {
+            g.push(Vec2::new(0.0, k as f64 + 0.5), Vec2::zero(), 1.0, false);
+        }
+        let side = g.push(Vec2::new(1.5, 9.5), Vec2::zero(), 1.0, false);
+        let flying = g.push(Vec2::new(0.0, 20.0), Vec2::zero(), 1.0, false);
+        for i in 0..g.len() {
+            g.n_contacts[i] = if i == flying { 0 } else { 1 };
+        }
+        let mut d = Vec::new();
+        burial_depths(&g, SURFACE_PROBE_RADIUS, &mut d);
+        for k in 0..5 {
+            assert_eq!(d[k], 5.0 - (k as f64 + 0.5), "grain {k}");
+        }
+        assert_eq!(d[side], 0.5);
+        assert_eq!(d[flying], 5.0 - 20.0);
+
+        let mut g3 = Grains::<D3>::default();
+        for k in 0..4 {
+            g3.push(
+                Vec3::new(2.0, -1.0, k as f64 + 0.5),
+                Vec3::zero(),
+                1.0,
+                false,
+            );
+        }
+        // 0.9 d away diagonally in the horizontal plane, higher: it is the local surface.
+        let h = 0.9 / 2f64.sqrt();
+        g3.push(Vec3::new(2.0 + h, -1.0 + h, 6.0), Vec3::zero(), 0.8, false);
+        g3.push(Vec3::new(2.0, 0.2, 9.0), Vec3::zero(), 0.8, true);
+        for i in 0..g3.len() {
+            g3.n_contacts[i] = 1;
+        }
+        burial_depths(&g3, SURFACE_PROBE_RADIUS, &mut d);
+        for k in 0..4 {
+            assert!((d[k] - (6.4 - (k as f64 + 0.5))).abs() < 1e-12, "{:?}", d);
+        }
+    }
+
+    /// Freezing is off by default, needs sleeping, and bad thresholds name their field.
+    #[test]
+    fn freeze_config_checks() {
+        let d = SleepConfig::default();
+        assert!(!d.enabled && !d.freeze.enabled);
+        assert!(d.validate().is_ok());
+        let mut c = d;
+        c.freeze.enabled = true;
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("sleep.freeze.enabled"));
+        c.enabled = true;
+        assert!(c.validate().is_ok());
+        for (field, set) in [
+            ("sleep.freeze.depth", 0usize),
+            ("sleep.freeze.speed", 1),
+            ("sleep.freeze.time", 2),
+            ("sleep.freeze.check_interval", 3),
+        ] {
+            let mut b = c;
+            let v = [
+                &mut b.freeze.depth,
+                &mut b.freeze.speed,
+                &mut b.freeze.time,
+                &mut b.freeze.check_interval,
+            ];
+            *v[set] = if set == 0 { f64::NAN } else { -1.0 };
+            let msg = b.validate().unwrap_err().to_string();
+            assert!(msg.contains(field), "{msg}");
+        }
+    }
+
+    /// State files written before freezing existed hold 4-element arrays; they still read.
+    #[test]
+    fn old_sleep_records_read() {
+        let old: Vec<SleepRecord> = serde_json::from_str("[[7, true, 1.5, false]]").unwrap();
+        assert_eq!(
+            old[0],
+            SleepRecord {
+                id: 7,
+                asleep: true,
+                still: 1.5,
+                boundary: false,
+                frozen: false,
+                buried: 0.0
+            }
+        );
+        let new = SleepRecord {
+            frozen: true,
+            buried: 2.5,
+            ..old[0]
+        };
+        let text = serde_json::to_string(&[new]).unwrap();
+        let back: Vec<SleepRecord> = serde_json::from_str(&text).unwrap();
+        assert_eq!(back[0], new);
     }
 }
