@@ -12,8 +12,14 @@
 //!   the table (centre above the table's plane and within its disc) and its direction
 //!   theta = atan2(p_2, p_1) (eq. 7); N and the number of mobile grains.
 //!
+//! - the 3D surface's radial profile and flank slope ([`surface3d`]); particle dumps for OVITO
+//!   and ParaView ([`dump`]).
+//!
 //! Samples are plain structs; the composition layer ([`crate::simulate`], the experiments) turns
 //! them into tables. [`OBSERVABLE_COLUMNS`] names the columns and their units.
+
+pub mod dump;
+pub mod surface3d;
 
 use crate::analysis::angles::{apex_angle, flow_angle};
 use crate::dem::dim::{Dim, D3};
