@@ -6,8 +6,10 @@ SANDPILE = $(CARGO) run --release --quiet --
 # and those that have a target but whose quick profiles are not timed yet.
 FIGURES = fig1 fig2 fig3 fig4 fig10
 UNTIMED = fig13 lifetime
+# The 3D figures (fig7 reads fig6's runs); their quick profiles are estimated, not yet timed.
+FIGURES3D = fig6 fig7
 
-.PHONY: all test build list report golden clean-reports bench $(FIGURES) $(UNTIMED)
+.PHONY: all test build list report golden clean-reports bench $(FIGURES) $(UNTIMED) $(FIGURES3D)
 
 build:
 	$(CARGO) build --release
@@ -21,7 +23,7 @@ list: build
 
 # One target per figure or table: `make fig10`, `make fig10 PROFILE=ci`. Experiments whose
 # outputs another reads (fig3 reads fig4) are run first if missing or stale.
-$(FIGURES) $(UNTIMED): build
+$(FIGURES) $(UNTIMED) $(FIGURES3D): build
 	$(SANDPILE) run $@ --profile $(PROFILE) --with-deps
 
 # Every experiment (cached tasks are reused, so finished ones cost only their reduction), then
