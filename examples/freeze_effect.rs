@@ -8,7 +8,8 @@
 //! ```
 //! (CHUNK: time units per round-robin turn, default 10; DEPTH: `freeze.depth` [d], default the
 //! config default.)
-//! The config's prepared pile (cached in `$SANDPILE_STATE_DIR`) is fed for WARMUP [sqrt(d/g)]
+//! The config's prepared pile (cached in `$SANDPILE_STATE_DIR`; `seed = 0` in the config: the pile
+//! the 3D experiments share, `pile3d::pile_seed`, with their `[pile]` settings) is fed for WARMUP [sqrt(d/g)]
 //! (sleeping on), then each variant runs DURATION, sampled every 1. Output: one JSON line per
 //! variant.
 
@@ -82,7 +83,11 @@ fn main() {
         eprintln!("usage: freeze_effect CONFIG.toml WARMUP DURATION [CHUNK [DEPTH]]");
         std::process::exit(2);
     }
-    let cfg = SceneConfig::load(Path::new(&args[1])).expect("config");
+    let mut cfg = SceneConfig::load(Path::new(&args[1])).expect("config");
+    if cfg.seed == 0 {
+        // The prepared pile the 3D experiments share (its seed does not fit a TOML integer).
+        cfg.seed = sandpile::experiments::pile3d::pile_seed(cfg.width);
+    }
     let warmup: f64 = args[2].parse().expect("WARMUP");
     let duration: f64 = args[3].parse().expect("DURATION");
     let chunk: f64 = args.get(4).map_or(10.0, |c| c.parse().expect("CHUNK"));
