@@ -6,8 +6,10 @@ SANDPILE = $(CARGO) run --release --quiet --
 # and those that have a target but whose quick profiles are not timed yet.
 FIGURES = fig1 fig2 fig3 fig4 fig5 fig8 fig9 modes fig10 fig11 fig12 fig13 lifetime fig14
 UNTIMED =
+# The 3D figures (fig7 reads fig6's runs); their quick profiles are estimated, not yet timed.
+FIGURES3D = fig6 fig7
 
-.PHONY: all test build list report golden clean-reports bench $(FIGURES) $(UNTIMED)
+.PHONY: all test build list report golden clean-reports bench $(FIGURES) $(UNTIMED) $(FIGURES3D)
 
 build:
 	$(CARGO) build --release
@@ -20,9 +22,9 @@ list: build
 	$(SANDPILE) list --profile $(PROFILE)
 
 # One target per figure or table: `make fig10`, `make fig10 PROFILE=ci`. Experiments whose
-# outputs another reads (fig3 and fig5 read fig4; fig14 reads fig5, fig13 and lifetime) are run
-# first if missing or stale.
-$(FIGURES) $(UNTIMED): build
+# outputs another reads (fig3 and fig5 read fig4; fig14 reads fig5, fig13 and lifetime; fig7
+# reads fig6) are run first if missing or stale.
+$(FIGURES) $(UNTIMED) $(FIGURES3D): build
 	$(SANDPILE) run $@ --profile $(PROFILE) --with-deps
 
 # Every experiment (cached tasks are reused, so finished ones cost only their reduction), then
