@@ -48,6 +48,6 @@ clean-reports:
 	rm -rf reports/ci reports/paper
 
 # Our engine against LAMMPS on the standard scenes (installs lammps if missing); last line:
-# `bench: 2d_flow=<ratio> 2d_rest=<ratio> 3d_flow=<ratio|pending>`.
+# `bench: 2d_flow=<ratio> 2d_rest=<ratio> 3d_flow=<ratio>`.
 bench:
 	./scripts/bench.sh

@@ -1,6 +1,9 @@
 #!/bin/sh
 # make bench: our engine against LAMMPS on the standard scenes (see src/bench.rs).
-# Installs Debian's lammps package if `lmp` is missing. BENCH_SCALE=0.25 shortens every run.
+# Installs Debian's lammps package if `lmp` is missing. BENCH_SCALE=0.25 shortens every run
+# (scenes: 2d_flow, 2d_flow_sleep, 2d_rest, 3d_flow; the first run also prepares and caches the
+# warmed states in $SANDPILE_STATE_DIR or state/, the 3D pile about
+# 10 min of one core if no other experiment has made it).
 set -e
 cd "$(dirname "$0")/.."
 if ! command -v lmp >/dev/null 2>&1; then

@@ -8,12 +8,14 @@
 //! ratio to LAMMPS the ratio of time-to-solution.
 
 use crate::dem::config::SceneConfig;
-use crate::dem::dim::D2;
+use crate::dem::dim::{Dim, D2, D3};
 use crate::dem::error::DemError;
 use crate::dem::scene::Scene;
+use crate::dem::scene::TableDim;
 use crate::dem::state::SceneState;
 use crate::experiment::atomic::write_atomic;
-use crate::simulate::{pile_key, prepared_scene_2d};
+use crate::experiments::pile3d::Pile3dRun;
+use crate::simulate::{pile_key, prepared_scene};
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
@@ -48,11 +50,11 @@ pub fn config_2d(width: f64, interval: f64) -> SceneConfig {
 }
 
 /// The prepared pile of `cfg` fed for `warmup` [sqrt(d/g)] (the state cached in `cache_dir`).
-pub fn warmed_scene_2d(
+pub fn warmed_scene<D: TableDim>(
     cfg: &SceneConfig,
     warmup: f64,
     cache_dir: &Path,
-) -> Result<Scene<D2>, DemError> {
+) -> Result<Scene<D>, DemError> {
     let path = cache_dir.join(format!(
         "{}-bench-T{}-warm{}.json",
         pile_key(cfg),
@@ -61,9 +63,9 @@ pub fn warmed_scene_2d(
     ));
     if path.exists() {
         let text = std::fs::read_to_string(&path).map_err(|e| DemError::io(&path, e))?;
-        return Ok(SceneState::<D2>::from_json(&text, &path)?.restore());
+        return Ok(SceneState::<D>::from_json(&text, &path)?.restore());
     }
-    let mut scene = prepared_scene_2d(cfg, cache_dir)?;
+    let mut scene = prepared_scene::<D>(cfg, cache_dir)?;
     scene.run(warmup, 1.0, |_| {})?;
     let text = SceneState::capture(&scene, cfg).to_json();
     write_atomic(&path, text.as_bytes()).map_err(|e| DemError::State {
@@ -73,8 +75,40 @@ pub fn warmed_scene_2d(
     Ok(scene)
 }
 
+/// [`warmed_scene`] in 2D.
+pub fn warmed_scene_2d(
+    cfg: &SceneConfig,
+    warmup: f64,
+    cache_dir: &Path,
+) -> Result<Scene<D2>, DemError> {
+    warmed_scene::<D2>(cfg, warmup, cache_dir)
+}
+
+/// The 3D scene config of a benchmark: the 3D experiments' pile (Figs. 1, 6, 7: table diameter
+/// `width` [d], released H = 30 above the table at its centre, fed every `interval`
+/// [sqrt(d/g)], the shared prepared pile settled for at most 500 time units), sleeping and
+/// freezing off.
+pub fn config_3d(
+    width: f64,
+    interval: f64,
+) -> Result<SceneConfig, crate::experiment::ExperimentError> {
+    Pile3dRun {
+        width,
+        release_height: 30.0,
+        feed_interval: interval,
+        warmup: 0.0,
+        duration: 1.0,
+        sample_dt: 1.0,
+        dt: None,
+        settle_max_time: 500.0,
+        sleep: false,
+        freeze: false,
+    }
+    .config()
+}
+
 /// Runs `scene` for `duration` [sqrt(d/g)] and times it.
-pub fn time_run(scene: &mut Scene<D2>, duration: f64) -> Result<Measure, DemError> {
+pub fn time_run<D: Dim>(scene: &mut Scene<D>, duration: f64) -> Result<Measure, DemError> {
     let n_fixed = scene.world.grains.len() - scene.mobile_count();
     let steps = (duration / scene.world.dt).round() as u64;
     let taken0 = scene.world.steps - scene.world.skipped;
@@ -172,27 +206,111 @@ pub fn lammps_input_2d(data: &str, dt: f64, steps: u64, p: &crate::dem::ContactP
     )
 }
 
-/// Runs LAMMPS (`lmp`, one process) on the grains of `scene` for `steps` steps; returns its loop
-/// time [s] and the mobile atom counts at the start and the end.
-pub fn run_lammps_2d(
-    scene: &Scene<D2>,
-    steps: u64,
-    dir: &Path,
-) -> Result<(f64, usize, usize), Box<dyn std::error::Error>> {
-    std::fs::create_dir_all(dir)?;
-    let data = dir.join("state.data");
-    std::fs::write(&data, lammps_data_2d(scene))?;
-    let input = dir.join("in.bench");
-    let text = lammps_input_2d(
-        data.to_str().ok_or("non-UTF-8 path")?,
-        scene.world.dt,
-        steps,
-        &scene.world.params,
+/// The grains of a 3D scene as a LAMMPS data file (`atom_style sphere`, type 1 mobile, type 2
+/// the fixed rim grains): positions, diameters, velocities and spins, density 6 / pi (mass d^3,
+/// as ours). The box leaves room around the table; the table's disc is the `zplane` wall of
+/// [`lammps_input_3d`].
+pub fn lammps_data_3d(scene: &Scene<D3>) -> String {
+    let g = &scene.world.grains;
+    let mut lo = [f64::MAX; 3];
+    let mut hi = [f64::MIN; 3];
+    for x in &g.x {
+        for (k, c) in [x.x, x.y, x.z].into_iter().enumerate() {
+            lo[k] = lo[k].min(c - 1.0);
+            hi[k] = hi[k].max(c + 1.0);
+        }
+    }
+    let (lo, hi) = (
+        [lo[0] - 20.0, lo[1] - 20.0, lo[2].min(-5.0) - 5.0],
+        [hi[0] + 20.0, hi[1] + 20.0, hi[2] + 40.0],
     );
-    std::fs::write(&input, text)?;
+    let rho = 6.0 / std::f64::consts::PI;
+    let mut s = String::new();
+    let _ = writeln!(s, "sandpile bench state (3D), t = {}\n", scene.world.t);
+    let _ = writeln!(s, "{} atoms\n2 atom types\n", g.len());
+    let _ = writeln!(
+        s,
+        "{:.6} {:.6} xlo xhi\n{:.6} {:.6} ylo yhi\n{:.6} {:.6} zlo zhi\n",
+        lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]
+    );
+    let _ = writeln!(s, "Atoms # sphere\n");
+    for i in 0..g.len() {
+        let ty = if g.is_fixed(i) { 2 } else { 1 };
+        let x = g.x[i];
+        let _ = writeln!(
+            s,
+            "{} {ty} {:.17e} {rho:.17e} {:.17e} {:.17e} {:.17e}",
+            i + 1,
+            2.0 * g.r[i],
+            x.x,
+            x.y,
+            x.z
+        );
+    }
+    let _ = writeln!(s, "\nVelocities\n");
+    for i in 0..g.len() {
+        let (v, w) = (g.v[i], g.w[i]);
+        let _ = writeln!(
+            s,
+            "{} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e} {:.17e}",
+            i + 1,
+            v.x,
+            v.y,
+            v.z,
+            w.x,
+            w.y,
+            w.z
+        );
+    }
+    s
+}
+
+/// The LAMMPS input script for a 3D scene written by [`lammps_data_3d`] to `data`: the paper's 3D
+/// law as `pair_style granular` (hooke normal with velocity damping, linear_history tangential
+/// with damping ratio eta_t / eta_n, limit_damping), the same law against the table's plane
+/// z = 0 (`fix wall/gran`, unbounded: ours is a disc of radius w/2, so a grain that leaves our
+/// table falls off while LAMMPS's keeps rolling; over a bench run these are a handful), gravity,
+/// the rim grains (type 2) frozen (not integrated, their mutual pairs excluded), `steps` steps
+/// of `dt`.
+pub fn lammps_input_3d(data: &str, dt: f64, steps: u64, p: &crate::dem::ContactParams) -> String {
+    let law = format!(
+        "hooke {kn} {en} tangential linear_history {kt} {xt} {mu} damping velocity limit_damping",
+        kn = p.k_n,
+        en = p.eta_n,
+        kt = p.k_t,
+        xt = p.eta_t / p.eta_n,
+        mu = p.mu,
+    );
+    format!(
+        "units lj\ndimension 3\natom_style sphere\nboundary f f f\ncomm_modify vel yes\n\
+         newton off\nread_data {data}\n\
+         group mobile type 1\ngroup rim type 2\n\
+         pair_style granular\npair_coeff * * {law}\n\
+         neighbor 0.3 bin\nneigh_modify delay 0 every 1 check yes exclude type 2 2\n\
+         fix integ mobile nve/sphere\nfix grav mobile gravity 1.0 vector 0 0 -1\n\
+         fix table mobile wall/gran granular {law} zplane 0.0 NULL\n\
+         timestep {dt:.17e}\nthermo_modify lost ignore\nthermo {steps}\nrun {steps}\n",
+    )
+}
+
+/// Runs LAMMPS (`lmp`, one process) on the data file text `data` with the input script
+/// `input(data path)`; returns its loop time [s] and the atom count at the end.
+pub fn run_lammps(
+    data: &str,
+    input: impl Fn(&str) -> String,
+    dir: &Path,
+) -> Result<(f64, usize), Box<dyn std::error::Error>> {
+    std::fs::create_dir_all(dir)?;
+    let data_path = dir.join("state.data");
+    std::fs::write(&data_path, data)?;
+    let input_path = dir.join("in.bench");
+    std::fs::write(
+        &input_path,
+        input(data_path.to_str().ok_or("non-UTF-8 path")?),
+    )?;
     let out = std::process::Command::new("lmp")
         .args(["-nocite", "-log", "none", "-in"])
-        .arg(&input)
+        .arg(&input_path)
         .env("OMP_NUM_THREADS", "1")
         .output()?;
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -212,12 +330,41 @@ pub fn run_lammps_2d(
     let words: Vec<&str> = line.split_whitespace().collect();
     let loop_time: f64 = words[3].parse()?;
     let atoms_end: usize = words[words.len() - 2].parse()?;
+    Ok((loop_time, atoms_end))
+}
+
+/// Runs LAMMPS on the grains of the 2D `scene` for `steps` steps; returns its loop time [s] and
+/// the mobile atom counts at the start and the end.
+pub fn run_lammps_2d(
+    scene: &Scene<D2>,
+    steps: u64,
+    dir: &Path,
+) -> Result<(f64, usize, usize), Box<dyn std::error::Error>> {
+    let (dt, p) = (scene.world.dt, scene.world.params);
+    let (lt, atoms_end) = run_lammps(
+        &lammps_data_2d(scene),
+        |d| lammps_input_2d(d, dt, steps, &p),
+        dir,
+    )?;
     let fixed = scene.world.grains.len() - scene.mobile_count();
-    Ok((
-        loop_time,
-        scene.mobile_count(),
-        atoms_end.saturating_sub(fixed),
-    ))
+    Ok((lt, scene.mobile_count(), atoms_end.saturating_sub(fixed)))
+}
+
+/// Runs LAMMPS on the grains of the 3D `scene` for `steps` steps; returns its loop time [s] and
+/// the mobile atom counts at the start and the end.
+pub fn run_lammps_3d(
+    scene: &Scene<D3>,
+    steps: u64,
+    dir: &Path,
+) -> Result<(f64, usize, usize), Box<dyn std::error::Error>> {
+    let (dt, p) = (scene.world.dt, scene.world.params);
+    let (lt, atoms_end) = run_lammps(
+        &lammps_data_3d(scene),
+        |d| lammps_input_3d(d, dt, steps, &p),
+        dir,
+    )?;
+    let fixed = scene.world.grains.len() - scene.mobile_count();
+    Ok((lt, scene.mobile_count(), atoms_end.saturating_sub(fixed)))
 }
 
 struct Row {
@@ -332,12 +479,32 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
             note: "w=80, T=80, sleep on, 320 time units; ratio = LAMMPS time / our time for the same run",
         });
     }
+    // 3D flow: w = 30 fed at T = 2 (the 3D figures' pile) after 20 time units of feeding from
+    // the shared prepared pile; sleeping and freezing off. LAMMPS runs the same grains (the rim
+    // grains frozen, the table a plane wall) for the same steps without feeding.
+    {
+        let cfg = config_3d(30.0, 2.0)?;
+        let base = warmed_scene::<D3>(&cfg, 20.0, &cache_dir())?;
+        let duration = 10.0 * k;
+        let steps = (duration / base.world.dt).round() as u64;
+        let mut scene = SceneState::capture(&base, &cfg).restore();
+        let ours = time_run(&mut scene, duration)?;
+        let (lt, n0, n1) = run_lammps_3d(&base, steps, &dir.join("flow3d"))?;
+        let lammps_rate = 0.5 * (n0 + n1) as f64 * steps as f64 / lt;
+        rows.push(Row {
+            name: "3d_flow",
+            ours,
+            lammps_rate,
+            lammps_wall: lt,
+            note:
+                "w=30, H=30, T=2, sleep and freeze off; ours fed, LAMMPS unfed from the same state",
+        });
+    }
     let ratios: Vec<f64> = rows.iter().map(print_row).collect();
-    println!("3d_flow: pending (the 3D engine is not on this branch)");
     let _ = std::fs::remove_dir_all(&dir);
     println!(
-        "bench: 2d_flow={:.2} 2d_rest={:.1} 3d_flow=pending",
-        ratios[0], ratios[2]
+        "bench: 2d_flow={:.2} 2d_rest={:.1} 3d_flow={:.2}",
+        ratios[0], ratios[2], ratios[3]
     );
     Ok(())
 }
