@@ -47,6 +47,11 @@ speed-vs-error: build
 clean-reports:
 	rm -rf reports/ci reports/paper
 
+# Sleeping off against on (alpha, slope, T_a, f(w), modes): reports/$(PROFILE)/sleep_effect/.
+.PHONY: sleep-effect
+sleep-effect: build
+	$(SANDPILE) run sleep_effect --profile $(PROFILE)
+
 # Our engine against LAMMPS on the standard scenes (installs lammps if missing); last line:
 # `bench: 2d_flow=<ratio> 2d_rest=<ratio> 3d_flow=<ratio>`.
 bench:

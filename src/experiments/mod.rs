@@ -20,6 +20,7 @@ pub mod fig14_rescaled_alpha;
 pub mod lifetime;
 pub mod mode_memory;
 pub mod pile3d;
+pub mod sleep_effect;
 pub mod speed_vs_error;
 pub mod width_interval_sweep;
 
@@ -45,6 +46,7 @@ pub fn registry() -> Registry {
         &lifetime::Lifetime,
         &fig14_rescaled_alpha::Fig14,
         &speed_vs_error::SpeedVsError,
+        &sleep_effect::SleepEffect,
     ])
     .expect("experiment names are unique")
 }

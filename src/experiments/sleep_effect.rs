@@ -1,0 +1,776 @@
+//! Sleeping changes no observable beyond its statistical error (issue 7): paired pile runs with
+//! sleeping off and on (default thresholds, [`crate::dem::sleep`]), the same seed for both runs
+//! of a pair, compared on what the paper measures:
+//! - **Fig. 4 setting** (H = 20, T = 2): alpha of the x_top spectrum (replica-averaged, fitted
+//!   over the profile's window; error: the fit's standard error);
+//! - **slope at T = 2** (the speed-vs-error experiment's small pile, where sleeping moved the
+//!   slope angle by -1.63 +- 0.63 deg): the mean slope angle of both flanks, mean N_l, N_r;
+//! - **slow feeding** (H = 20, T = 80, several w): T_a (mean avalanche lifetime, k > threshold;
+//!   error: standard error over avalanches), f(w) (std of N_l, N_r), and at one width the time
+//!   shares of the Fig. 9 modes (windows classified as in [`super::fig09_slow_modes`]).
+//!
+//! Errors of f(w), the slope, N and the mode shares: each replica's series is cut into `blocks`
+//! equal blocks, the quantity computed per block, and the standard error taken over all blocks
+//! of all replicas (blocks much longer than the correlation time are needed for this to be
+//! honest; the profiles say how long they are). The two runs of a pair start from the same
+//! state with the same seed, but the dynamics is chaotic, so they decorrelate within a few time
+//! units and the difference's error is sqrt(s_off^2 + s_on^2). A difference counts as "no
+//! change" when it is within 2 of those errors; at ~20 compared quantities about one may exceed
+//! 2 sigma by chance, so the report lists every z.
+//!
+//! Cost: each task records the awake grains at every sample (`n_moving`); the work ratio
+//! off / on is the mobile grains summed over the samples over the awake ones (deterministic). The
+//! wall time of each task run in this invocation is reported in `summary.md` (not in the data:
+//! cached tasks show none).
+//!
+//! Composition only: the physics is in [`crate::dem`], the statistics in [`crate::analysis`].
+
+use super::common::{mean_sem, FittedSpectrum, PileRun};
+use crate::analysis::{avalanche_runs, classify_active_window, fluctuation, Mode};
+use crate::dem::config::FeedPoint;
+use crate::experiment::{
+    plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table, Task,
+};
+use crate::observe::{sample, slope_angles, OBSERVABLE_COLUMNS};
+use crate::simulate::{pile_cache_dir, prepared_scene_2d};
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::sync::Mutex;
+
+/// The experiment.
+pub struct SleepEffect;
+
+/// One pile setting (H, T, w, replicas, lengths).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Setting {
+    /// Table width w [d].
+    width: f64,
+    /// Release height H [d]. Paper: 20.
+    release_height: f64,
+    /// Feed interval T [sqrt(d/g)].
+    feed_interval: f64,
+    /// Pairs of runs (off, on) [1].
+    replicas: u64,
+    /// Feeding before sampling [sqrt(d/g)].
+    warmup: f64,
+    /// Sampled time per run [sqrt(d/g)].
+    duration: f64,
+    /// Sample interval [sqrt(d/g)].
+    sample_dt: f64,
+}
+
+/// The Fig. 4 block: a setting and the fit window.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SpectrumBlock {
+    #[serde(flatten)]
+    setting: Setting,
+    /// Fit window [f_lo, f_hi] [1/sqrt(d/g)].
+    fit: [f64; 2],
+}
+
+/// The slow-feeding block (T_a, f(w), modes).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SlowBlock {
+    /// Table widths w [d].
+    widths: Vec<f64>,
+    /// Release height H [d]. Paper: 20.
+    release_height: f64,
+    /// Feed interval T [sqrt(d/g)]. Paper: 80.
+    feed_interval: f64,
+    /// Pairs of runs per width [1].
+    replicas: u64,
+    /// Feeding before sampling [sqrt(d/g)].
+    warmup: f64,
+    /// Sampled time per run [sqrt(d/g)].
+    duration: f64,
+    /// Sample interval [sqrt(d/g)]; must resolve avalanche lifetimes (0.1).
+    sample_dt: f64,
+    /// Avalanche threshold of T_a [m g d]. Paper: 1.
+    threshold: f64,
+    /// The width whose series are classified into modes [d] (one of `widths`).
+    modes_width: f64,
+    /// Length of a classified window [sqrt(d/g)].
+    mode_window: f64,
+    /// Fewest avalanche samples for a classified window [1].
+    min_active: usize,
+    /// Fraction of avalanche samples one sign of K must reach for a mode [1]. Paper: 0.8.
+    mode_threshold: f64,
+}
+
+/// Profile parameters (`experiments/sleep_effect.toml`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Params {
+    /// Blocks per series for the block standard errors [1] (>= 2).
+    blocks: usize,
+    /// Differences beyond this many combined standard errors count as a change [1].
+    max_z: f64,
+    /// Fig. 4 setting.
+    spectrum: SpectrumBlock,
+    /// Slope at T = 2.
+    slope: Setting,
+    /// Slow feeding.
+    slow: SlowBlock,
+}
+
+/// What a task runs.
+#[derive(Clone, Debug)]
+struct Job {
+    run: PileRun,
+    /// Sample the slope angles too.
+    slopes: bool,
+}
+
+/// Runs one pile: the prepared pile fed for the warm-up, then sampled (the observables of
+/// [`OBSERVABLE_COLUMNS`], the awake grains `n_moving` and, if asked, both flanks' slope angles
+/// with a validity flag: an undefined slope is stored as 0 with `slope_valid` = 0). The same
+/// schedule as [`crate::simulate::run_2d`] without checkpoints (so the sleep-off series are
+/// those of the other experiments for the same config and seed).
+fn run_job(job: &Job, seed: u64) -> Result<Table, ExperimentError> {
+    let cfg = job.run.config(seed)?;
+    let wrap = |e| ExperimentError::wrap("pile run", e);
+    let mut scene = prepared_scene_2d(&cfg, &pile_cache_dir()).map_err(wrap)?;
+    if cfg.warmup > 0.0 {
+        scene.run(cfg.warmup, cfg.sample_dt, |_| {}).map_err(wrap)?;
+    }
+    let t0 = scene.world.t;
+    let n_obs = OBSERVABLE_COLUMNS.len();
+    let width = cfg.width;
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    scene
+        .run(cfg.duration, cfg.sample_dt, |s| {
+            let mut row = sample(&s.world.grains, s.world.t - t0).values().to_vec();
+            let sl = &s.world.sleep;
+            row.push(if sl.enabled() {
+                sl.moving.len() as f64
+            } else {
+                s.mobile_count() as f64
+            });
+            if job.slopes {
+                let (l, r) = slope_angles(&s.world.grains, width);
+                let ok = l.is_finite() && r.is_finite();
+                row.extend([
+                    if ok { l } else { 0.0 },
+                    if ok { r } else { 0.0 },
+                    if ok { 1.0 } else { 0.0 },
+                ]);
+            }
+            rows.push(row);
+        })
+        .map_err(wrap)?;
+    let mut cols: Vec<(&str, &str)> = OBSERVABLE_COLUMNS.to_vec();
+    cols.push(("n_moving", "1"));
+    if job.slopes {
+        cols.extend([
+            ("slope_left", "deg"),
+            ("slope_right", "deg"),
+            ("slope_valid", "1"),
+        ]);
+    }
+    debug_assert!(rows
+        .iter()
+        .all(|r| r.len() == cols.len() && r.len() > n_obs));
+    let mut table = Table::new();
+    for (k, (name, unit)) in cols.into_iter().enumerate() {
+        table = table.with(name, unit, rows.iter().map(|r| r[k]).collect());
+    }
+    Ok(table)
+}
+
+/// Sleeping off (index 0) or on (1).
+const MODES: [&str; 2] = ["off", "on"];
+
+/// A measured value with its standard error, for off and on.
+#[derive(Clone, Copy, Debug)]
+struct Pair {
+    off: (f64, f64),
+    on: (f64, f64),
+}
+
+impl Pair {
+    fn diff(&self) -> f64 {
+        self.on.0 - self.off.0
+    }
+    fn sigma(&self) -> f64 {
+        (self.off.1.powi(2) + self.on.1.powi(2)).sqrt()
+    }
+    fn z(&self) -> f64 {
+        let s = self.sigma();
+        if s > 0.0 {
+            self.diff() / s
+        } else if self.diff() == 0.0 {
+            0.0
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+/// `f` of every block of every series (`blocks` equal blocks per series; the remainder of a
+/// series that does not divide is left out of the last block), pooled: mean and standard error.
+fn block_stat(
+    series: &[&Table],
+    blocks: usize,
+    f: impl Fn(&Table, usize, usize) -> Result<Option<f64>, ExperimentError>,
+) -> Result<(f64, f64), ExperimentError> {
+    let mut vals = Vec::new();
+    for t in series {
+        let n = t.values("t")?.len();
+        let len = n / blocks;
+        if len == 0 {
+            continue;
+        }
+        for b in 0..blocks {
+            if let Some(v) = f(t, b * len, (b + 1) * len)? {
+                vals.push(v);
+            }
+        }
+    }
+    if vals.is_empty() {
+        return Ok((f64::NAN, f64::NAN));
+    }
+    Ok(mean_sem(&vals))
+}
+
+/// The work ratio off / on of paired series: mobile grains summed over the samples of the
+/// sleep-off runs over awake grains summed over those of the sleep-on runs.
+fn work_ratio(off: &[&Table], on: &[&Table]) -> Result<f64, ExperimentError> {
+    let sum = |ts: &[&Table], c: &str| -> Result<f64, ExperimentError> {
+        let mut s = 0.0;
+        for t in ts {
+            s += t.values(c)?.iter().sum::<f64>();
+        }
+        Ok(s)
+    };
+    Ok(sum(off, "n_moving")? / sum(on, "n_moving")?.max(1.0))
+}
+
+impl Experiment for SleepEffect {
+    fn name(&self) -> &'static str {
+        "sleep_effect"
+    }
+    fn target(&self) -> &'static str {
+        "sleep-effect"
+    }
+    fn title(&self) -> &'static str {
+        "Sleeping off against on: alpha (Fig. 4), slope at T = 2, T_a, f(w) and the Fig. 9 modes"
+    }
+
+    fn run(&self, ctx: &mut RunContext) -> Result<(), ExperimentError> {
+        let p: Params = ctx.params()?;
+        let bad = |field: &str, msg: String| {
+            ExperimentError::wrap(format!("sleep_effect profile, `{field}`"), msg)
+        };
+        if p.blocks < 2 {
+            return Err(bad("blocks", format!("{} (allowed: >= 2)", p.blocks)));
+        }
+        if !(p.max_z.is_finite() && p.max_z > 0.0) {
+            return Err(bad("max_z", format!("{} (allowed: > 0)", p.max_z)));
+        }
+        let s = &p.slow;
+        if !s.widths.contains(&s.modes_width) {
+            return Err(bad(
+                "slow.modes_width",
+                format!(
+                    "{} (allowed: one of slow.widths {:?})",
+                    s.modes_width, s.widths
+                ),
+            ));
+        }
+        let window = (s.mode_window / s.sample_dt).round() as usize;
+        if window == 0 || s.mode_window > s.duration || s.min_active == 0 {
+            return Err(bad(
+                "slow.mode_window",
+                format!(
+                    "{} with min_active {} (allowed: sample_dt <= mode_window <= duration, \
+                     min_active >= 1)",
+                    s.mode_window, s.min_active
+                ),
+            ));
+        }
+        let pile = |st: &Setting, sleep: bool| PileRun {
+            width: st.width,
+            release_height: st.release_height,
+            feed_interval: st.feed_interval,
+            feed: FeedPoint::Point { x: 0.0 },
+            warmup: st.warmup,
+            duration: st.duration,
+            sample_dt: st.sample_dt,
+            dt: None,
+            sleep,
+        };
+        let slow_settings: Vec<Setting> = s
+            .widths
+            .iter()
+            .map(|&w| Setting {
+                width: w,
+                release_height: s.release_height,
+                feed_interval: s.feed_interval,
+                replicas: s.replicas,
+                warmup: s.warmup,
+                duration: s.duration,
+                sample_dt: s.sample_dt,
+            })
+            .collect();
+        // Blocks: (point, setting, slopes); tasks per block: off and on per replica, the same
+        // point (hence seed) for both.
+        let mut blocks: Vec<(String, Setting, bool)> = vec![
+            ("spectrum".into(), p.spectrum.setting.clone(), false),
+            ("slope".into(), p.slope.clone(), true),
+        ];
+        for st in &slow_settings {
+            blocks.push((format!("slow/w={}", st.width), st.clone(), false));
+        }
+        let mut tasks = Vec::new();
+        for (point, st, slopes) in &blocks {
+            for (m, mode) in MODES.iter().enumerate() {
+                let run = pile(st, m == 1);
+                let size = run.size()?;
+                for r in 0..st.replicas {
+                    tasks.push(
+                        Task::with_data(
+                            point.clone(),
+                            r,
+                            Job {
+                                run: run.clone(),
+                                slopes: *slopes,
+                            },
+                        )
+                        .keyed(format!("{point}/sleep={mode}/rep={r}"))
+                        .sized(size),
+                    );
+                }
+            }
+        }
+        let walls: Mutex<BTreeMap<String, f64>> = Mutex::new(BTreeMap::new());
+        let tables = ctx.run_tasks(tasks, |t| {
+            let start = std::time::Instant::now();
+            let out = run_job(t.data, t.seed)?;
+            let wall = start.elapsed().as_secs_f64();
+            walls
+                .lock()
+                .map_err(|_| ExperimentError::wrap("wall times", "lock poisoned"))?
+                .insert(t.key.to_string(), wall);
+            Ok::<_, ExperimentError>(out)
+        })?;
+        let walls = walls.into_inner().unwrap_or_default();
+
+        // Split the tables back into blocks: off then on, replicas each.
+        let mut by_block: Vec<[Vec<&Table>; 2]> = Vec::new();
+        let mut k = 0;
+        for (_, st, _) in &blocks {
+            let n = st.replicas as usize;
+            let off: Vec<&Table> = tables[k..k + n].iter().collect();
+            let on: Vec<&Table> = tables[k + n..k + 2 * n].iter().collect();
+            k += 2 * n;
+            by_block.push([off, on]);
+        }
+        let wall_of = |point: &str, mode: &str| -> Option<f64> {
+            let prefix = format!("{point}/sleep={mode}/");
+            let v: Vec<f64> = walls
+                .iter()
+                .filter(|(k, _)| k.starts_with(&prefix))
+                .map(|(_, w)| *w)
+                .collect();
+            (!v.is_empty()).then(|| v.iter().sum())
+        };
+
+        let mut rows: Vec<(String, String, Pair)> = Vec::new(); // (quantity, unit, values)
+        let nb = p.blocks;
+
+        // Fig. 4: alpha of x_top.
+        {
+            let st = &p.spectrum.setting;
+            let mut fits = Vec::new();
+            let mut curves = Vec::new();
+            for (m, mode) in MODES.iter().enumerate() {
+                let series: Vec<Vec<f64>> = by_block[0][m]
+                    .iter()
+                    .map(|t| t.values("x_top").map(<[f64]>::to_vec))
+                    .collect::<Result<_, _>>()?;
+                let fs = FittedSpectrum::of(&series, st.sample_dt, p.spectrum.fit)?;
+                curves.push(fs.curve(&format!("x_top, sleeping {mode}"), None));
+                fits.push((fs.fit.alpha, fs.fit.alpha_stderr));
+            }
+            rows.push((
+                format!("alpha of x_top, w = {}, T = {}", st.width, st.feed_interval),
+                "1".into(),
+                Pair {
+                    off: fits[0],
+                    on: fits[1],
+                },
+            ));
+            let svg = plot::spectrum_svg(&plot::SpectrumPlot {
+                title: format!(
+                    "S(f) of x_top, w = {}, H = {}, T = {}: sleeping off and on",
+                    st.width, st.release_height, st.feed_interval
+                ),
+                curves,
+                ..Default::default()
+            })?;
+            ctx.write_svg("spectrum_x_top.svg", svg)?;
+        }
+
+        // Slope at T = 2, mean N_l and N_r there.
+        {
+            let st = &p.slope;
+            let slope = |t: &Table, a: usize, b: usize| -> Result<Option<f64>, ExperimentError> {
+                let (l, r, ok) = (
+                    &t.values("slope_left")?[a..b],
+                    &t.values("slope_right")?[a..b],
+                    &t.values("slope_valid")?[a..b],
+                );
+                let v: Vec<f64> = (0..b - a)
+                    .filter(|&i| ok[i] != 0.0)
+                    .map(|i| 0.5 * (l[i] + r[i]))
+                    .collect();
+                Ok((!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64))
+            };
+            let mean_of = |c: &'static str| {
+                move |t: &Table, a: usize, b: usize| -> Result<Option<f64>, ExperimentError> {
+                    let v = &t.values(c)?[a..b];
+                    Ok(Some(v.iter().sum::<f64>() / v.len() as f64))
+                }
+            };
+            let tag = format!("w = {}, T = {}", st.width, st.feed_interval);
+            rows.push((
+                format!("slope angle (mean of both flanks), {tag}"),
+                "deg".into(),
+                Pair {
+                    off: block_stat(&by_block[1][0], nb, slope)?,
+                    on: block_stat(&by_block[1][1], nb, slope)?,
+                },
+            ));
+            for c in ["n_l", "n_r"] {
+                rows.push((
+                    format!("mean {c}, {tag}"),
+                    "1".into(),
+                    Pair {
+                        off: block_stat(&by_block[1][0], nb, mean_of(c))?,
+                        on: block_stat(&by_block[1][1], nb, mean_of(c))?,
+                    },
+                ));
+            }
+        }
+
+        // Slow feeding: T_a, f(w), modes.
+        let mut ta_plot: [Vec<f64>; 4] = Default::default(); // off, off_err, on, on_err
+        let mut fw_plot: [Vec<f64>; 4] = Default::default();
+        for (i, st) in slow_settings.iter().enumerate() {
+            let [off, on] = &by_block[2 + i];
+            let tag = format!("w = {}, T = {}", st.width, st.feed_interval);
+            let mut ta = Vec::new();
+            for ts in [off, on] {
+                let mut lifetimes = Vec::new();
+                for t in ts {
+                    for c in ["k_l", "k_r"] {
+                        let runs = avalanche_runs(t.values(c)?, s.threshold)
+                            .map_err(|e| ExperimentError::wrap("avalanche runs", e))?;
+                        lifetimes.extend(
+                            runs.iter()
+                                .filter(|r| !r.is_cut())
+                                .map(|r| r.len as f64 * st.sample_dt),
+                        );
+                    }
+                }
+                ta.push(if lifetimes.len() >= 2 {
+                    mean_sem(&lifetimes)
+                } else {
+                    (f64::NAN, f64::NAN)
+                });
+            }
+            let ta = Pair {
+                off: ta[0],
+                on: ta[1],
+            };
+            rows.push((format!("T_a, {tag}"), "sqrt(d/g)".into(), ta));
+            let fw = |t: &Table, a: usize, b: usize| -> Result<Option<f64>, ExperimentError> {
+                let f = fluctuation(&t.values("n_l")?[a..b], &t.values("n_r")?[a..b])
+                    .map_err(|e| ExperimentError::wrap("f(w)", e))?;
+                Ok(Some(f.f_w))
+            };
+            let fwp = Pair {
+                off: block_stat(off, nb, fw)?,
+                on: block_stat(on, nb, fw)?,
+            };
+            rows.push((
+                format!("f(w) over blocks of {:.0}, {tag}", st.duration / nb as f64),
+                "1".into(),
+                fwp,
+            ));
+            for (k, v) in [ta.off.0, ta.off.1, ta.on.0, ta.on.1]
+                .into_iter()
+                .enumerate()
+            {
+                ta_plot[k].push(if v.is_finite() { v } else { 0.0 });
+            }
+            for (k, v) in [fwp.off.0, fwp.off.1, fwp.on.0, fwp.on.1]
+                .into_iter()
+                .enumerate()
+            {
+                fw_plot[k].push(v);
+            }
+            if st.width == s.modes_width {
+                // Mode shares per block: the windows of a block classified, their classes'
+                // fractions.
+                for (class, name) in [
+                    (Mode::Left, "left"),
+                    (Mode::Right, "right"),
+                    (Mode::Competitive, "CS"),
+                    (Mode::Still, "quiet"),
+                ] {
+                    let share = |t: &Table,
+                                 a: usize,
+                                 b: usize|
+                     -> Result<Option<f64>, ExperimentError> {
+                        let kl = &t.values("k_l")?[a..b];
+                        let kr = &t.values("k_r")?[a..b];
+                        let modes: Vec<Mode> = kl
+                            .chunks_exact(window)
+                            .zip(kr.chunks_exact(window))
+                            .map(|(x, y)| {
+                                classify_active_window(x, y, 1.0, s.min_active, s.mode_threshold)
+                            })
+                            .collect::<Result<_, _>>()
+                            .map_err(|e| ExperimentError::wrap("modes", e))?;
+                        Ok((!modes.is_empty()).then(|| {
+                            modes.iter().filter(|&&m| m == class).count() as f64
+                                / modes.len() as f64
+                        }))
+                    };
+                    rows.push((
+                        format!(
+                            "time share of {name} windows ({:.0} long), {tag}",
+                            s.mode_window
+                        ),
+                        "1".into(),
+                        Pair {
+                            off: block_stat(off, nb, share)?,
+                            on: block_stat(on, nb, share)?,
+                        },
+                    ));
+                }
+            }
+        }
+
+        // Results.
+        let mut doc = ResultDoc::new();
+        let mut table_cols: [Vec<f64>; 8] = Default::default();
+        let mut names = Vec::new();
+        let mut changed = 0;
+        let mut compared = 0;
+        for (q, unit, v) in &rows {
+            let z = v.z();
+            let ok = z.is_finite() && z.abs() <= p.max_z;
+            if v.diff().is_finite() {
+                compared += 1;
+                if !ok {
+                    changed += 1;
+                }
+            }
+            doc.compare(
+                Comparison::trend(
+                    format!("on - off: {q}"),
+                    unit.clone(),
+                    v.diff(),
+                    format!(
+                        "sleeping changes nothing beyond {} sigma (issue 7)",
+                        p.max_z
+                    ),
+                    ok,
+                )
+                .with_note(format!(
+                    "off {:.4} +- {:.4}, on {:.4} +- {:.4}; difference {:.4} +- {:.4} (z = {:.2})",
+                    v.off.0,
+                    v.off.1,
+                    v.on.0,
+                    v.on.1,
+                    v.diff(),
+                    v.sigma(),
+                    z
+                )),
+            );
+            names.push(q.clone());
+            for (k, x) in [
+                v.off.0,
+                v.off.1,
+                v.on.0,
+                v.on.1,
+                v.diff(),
+                v.sigma(),
+                z,
+                if ok { 1.0 } else { 0.0 },
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                table_cols[k].push(if x.is_finite() { x } else { 0.0 });
+            }
+        }
+        doc.number("quantities_compared", compared as f64);
+        doc.number("quantities_beyond_max_z", changed as f64);
+        let [a, b, c, d, e, f, g, h] = table_cols;
+        let index: Vec<f64> = (0..names.len()).map(|i| i as f64).collect();
+        ctx.write_table(
+            "comparison.csv",
+            &Table::new()
+                .with("quantity_index", "1", index)
+                .with("off", "", a)
+                .with("off_err", "", b)
+                .with("on", "", c)
+                .with("on_err", "", d)
+                .with("difference", "", e)
+                .with("difference_err", "", f)
+                .with("z", "1", g)
+                .with("no_change", "1", h),
+        )?;
+
+        // Work ratios (deterministic) and wall times (this invocation only).
+        let mut summary =
+            String::from("# Sleeping off against on\n\nQuantities (index in comparison.csv):\n\n");
+        for (i, (q, unit, v)) in rows.iter().enumerate() {
+            summary.push_str(&format!(
+                "{i}. {q} [{unit}]: off {:.4} +- {:.4}, on {:.4} +- {:.4}, on - off = {:.4} +- \
+                 {:.4} (z = {:.2})\n",
+                v.off.0,
+                v.off.1,
+                v.on.0,
+                v.on.1,
+                v.diff(),
+                v.sigma(),
+                v.z()
+            ));
+        }
+        summary.push_str(
+            "\nCost of sleeping: work = mobile grains summed over the samples (off) over awake \
+             grains summed over the samples (on); wall = the tasks' wall seconds in the run that \
+             wrote this file (none for cached tasks; one core each, machine shared).\n\n",
+        );
+        let mut work_cols: [Vec<f64>; 2] = Default::default();
+        for (b, (point, st, _)) in blocks.iter().enumerate() {
+            let ratio = work_ratio(&by_block[b][0], &by_block[b][1])?;
+            let key = point.replace(['/', '='], "_");
+            doc.number(format!("work_ratio_{key}"), ratio);
+            work_cols[0].push(st.width);
+            work_cols[1].push(ratio);
+            let wall = match (wall_of(point, "off"), wall_of(point, "on")) {
+                (Some(a), Some(b)) => format!(
+                    "wall off {a:.1} s, on {b:.1} s, ratio {:.2}",
+                    a / b.max(1e-9)
+                ),
+                _ => "wall: cached".to_string(),
+            };
+            summary.push_str(&format!(
+                "- {point} (w = {}, T = {}, {} pairs x {} time units): work ratio {ratio:.2}; \
+                 {wall}\n",
+                st.width, st.feed_interval, st.replicas, st.duration
+            ));
+        }
+        summary.push_str(&format!(
+            "\n{changed} of {compared} differences beyond {} combined standard errors.\n",
+            p.max_z
+        ));
+        ctx.write_text("summary.md", &summary)?;
+        ctx.write_table(
+            "work_ratio.csv",
+            &Table::new().with("w", "d", work_cols[0].clone()).with(
+                "work_off_over_on",
+                "1",
+                work_cols[1].clone(),
+            ),
+        )?;
+        let svg = plot::scatter_svg(&plot::ScatterPlot {
+            title: format!("T = {}: T_a and f(w), sleeping off and on", s.feed_interval),
+            x: plot::Axis::linear("w [d]"),
+            y: plot::Axis::linear("T_a [sqrt(d/g)], f(w) [grains]"),
+            groups: vec![
+                plot::Group {
+                    label: "T_a, off".into(),
+                    x: s.widths.clone(),
+                    y: ta_plot[0].clone(),
+                    y_err: Some(ta_plot[1].clone()),
+                },
+                plot::Group {
+                    label: "T_a, on".into(),
+                    x: s.widths.clone(),
+                    y: ta_plot[2].clone(),
+                    y_err: Some(ta_plot[3].clone()),
+                },
+                plot::Group {
+                    label: "f(w), off".into(),
+                    x: s.widths.clone(),
+                    y: fw_plot[0].clone(),
+                    y_err: Some(fw_plot[1].clone()),
+                },
+                plot::Group {
+                    label: "f(w), on".into(),
+                    x: s.widths.clone(),
+                    y: fw_plot[2].clone(),
+                    y_err: Some(fw_plot[3].clone()),
+                },
+            ],
+            ..Default::default()
+        })?;
+        ctx.write_svg("slow_feeding.svg", svg)?;
+        doc.notes.push(format!(
+            "paired runs (same seed) with sleeping off and on; errors: fit standard error \
+             (alpha), standard error over avalanches (T_a), over {nb} blocks per series (the \
+             rest); a difference counts as no change within {} combined errors",
+            p.max_z
+        ));
+        ctx.write_result(&doc)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The ci, quick and paper profiles of `experiments/sleep_effect.toml` all parse.
+    #[test]
+    fn every_profile_parses() {
+        let dir = crate::experiment::experiments_dir();
+        let all =
+            crate::experiment::profile::check_all_profiles::<Params>(&dir, "sleep_effect").unwrap();
+        assert_eq!(all.len(), 3);
+    }
+
+    /// The block statistic of a known series: blocks [1, 2] and [3, 4] of a mean give 1.5 and
+    /// 3.5, mean 2.5, standard error |3.5 - 1.5| / 2 = 1 (sample std sqrt(2) over sqrt(2)).
+    #[test]
+    fn block_stat_of_a_ramp() {
+        let t = Table::new().with("t", "", vec![1.0, 2.0, 3.0, 4.0]).with(
+            "x",
+            "",
+            vec![1.0, 2.0, 3.0, 4.0],
+        );
+        let (m, e) = block_stat(&[&t], 2, |t, a, b| {
+            let v = &t.values("x")?[a..b];
+            Ok(Some(v.iter().sum::<f64>() / v.len() as f64))
+        })
+        .unwrap();
+        assert!(
+            (m - 2.5).abs() < 1e-12 && (e - 1.0).abs() < 1e-12,
+            "{m} {e}"
+        );
+    }
+
+    /// z of a pair: the difference over the combined error; zero difference with zero errors is 0.
+    #[test]
+    fn pair_z() {
+        let p = Pair {
+            off: (1.0, 0.3),
+            on: (2.0, 0.4),
+        };
+        assert!((p.z() - 2.0).abs() < 1e-12);
+        let q = Pair {
+            off: (1.0, 0.0),
+            on: (1.0, 0.0),
+        };
+        assert_eq!(q.z(), 0.0);
+    }
+}
