@@ -509,8 +509,9 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// The bench program's entry point: `bench` (all scenes, with LAMMPS) or `bench profile STEPS`
-/// (only our 2D flowing scene, for a profiler).
+/// The bench program's entry point: `bench` (all scenes, with LAMMPS), `bench profile STEPS` or
+/// `bench profile3d STEPS` (only our 2D or 3D flowing scene, for a profiler), or `bench
+/// fingerprint` (hashes of short runs, to check that an optimisation changed no bit).
 pub fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.is_empty() {
@@ -535,5 +536,87 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
         return Ok(());
     }
-    Err("usage: bench [profile STEPS]".into())
+    if args.first().map(String::as_str) == Some("profile3d") {
+        let steps: u64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(1000);
+        let cfg = config_3d(30.0, 2.0)?;
+        let mut scene = warmed_scene::<D3>(&cfg, 20.0, &cache_dir())?;
+        let duration = steps as f64 * scene.world.dt;
+        let m = time_run(&mut scene, duration)?;
+        println!(
+            "profile3d: grains={} steps={} wall={:.3}s rate={:.3e} pairs={} builds={}",
+            m.grains,
+            m.steps,
+            m.wall_s,
+            m.rate(),
+            scene.world.neighbors.len(),
+            scene.world.neighbors.builds
+        );
+        return Ok(());
+    }
+    if args.first().map(String::as_str) == Some("fingerprint") {
+        return fingerprint();
+    }
+    Err("usage: bench [profile STEPS | profile3d STEPS | fingerprint]".into())
+}
+
+/// The sha256 of a scene's positions, velocities, spins and forces (bit patterns, slot order),
+/// its time and step count.
+fn state_hash<D: Dim>(scene: &Scene<D>) -> String {
+    use sha2::{Digest, Sha256};
+    let g = &scene.world.grains;
+    let text = format!(
+        "{} {} {} {:?} {:?} {:?} {:?} {:?}",
+        scene.world.t.to_bits(),
+        scene.world.steps,
+        g.len(),
+        g.x,
+        g.v,
+        g.w,
+        g.f,
+        g.n_contacts
+    );
+    let h = Sha256::digest(text.as_bytes());
+    h.iter().take(12).map(|b| format!("{b:02x}")).collect()
+}
+
+/// Short runs of the bench scenes (2D flowing with sleeping off and on, 2D at rest with
+/// sleeping, 3D flowing with sleeping and freezing) and the hashes of their final states: an
+/// optimisation that keeps every golden must leave these unchanged (`{:?}` of f64 prints the
+/// shortest text that reads back to the same bits).
+fn fingerprint() -> Result<(), Box<dyn std::error::Error>> {
+    let sleepy = |freeze: bool| crate::dem::sleep::SleepConfig {
+        enabled: true,
+        freeze: crate::dem::sleep::FreezeConfig {
+            enabled: freeze,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let cfg = config_2d(80.0, 2.0);
+    let base = warmed_scene_2d(&cfg, 100.0, &cache_dir())?;
+    for sleep in [false, true] {
+        let mut scene = SceneState::capture(&base, &cfg).restore();
+        if sleep {
+            scene.world.set_sleep(sleepy(false));
+        }
+        time_run(&mut scene, 2.0)?;
+        println!("2d_flow sleep={sleep}: {}", state_hash(&scene));
+    }
+    let cfg = config_2d(80.0, 80.0);
+    let base = warmed_scene_2d(&cfg, 400.0, &cache_dir())?;
+    let mut scene = SceneState::capture(&base, &cfg).restore();
+    scene.world.set_sleep(sleepy(false));
+    time_run(&mut scene, 100.0)?;
+    println!("2d_rest sleep=true: {}", state_hash(&scene));
+    let cfg = config_3d(30.0, 2.0)?;
+    let base = warmed_scene::<D3>(&cfg, 20.0, &cache_dir())?;
+    for sleep in [false, true] {
+        let mut scene = SceneState::capture(&base, &cfg).restore();
+        if sleep {
+            scene.world.set_sleep(sleepy(true));
+        }
+        time_run(&mut scene, if sleep { 25.0 } else { 0.5 })?;
+        println!("3d_flow sleep+freeze={sleep}: {}", state_hash(&scene));
+    }
+    Ok(())
 }

@@ -14,6 +14,37 @@
 use super::dim::{Dim, Linear};
 use super::grain::Grains;
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// A multiplicative hasher for the carried histories' (id, id) keys (FxHash's mixing): the map
+/// is only looked up, never iterated in an order that matters (every listing is sorted), so the
+/// hash changes no result; SipHash cost about a fifth of a rebuild.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PairHasher(u64);
+
+impl Hasher for PairHasher {
+    #[inline(always)]
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    #[inline(always)]
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(b as u64);
+        }
+    }
+    #[inline(always)]
+    fn write_u32(&mut self, v: u32) {
+        self.write_u64(v as u64);
+    }
+    #[inline(always)]
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+}
+
+/// The carried-history map's type.
+type CarryMap<T> = HashMap<(u32, u32), T, BuildHasherDefault<PairHasher>>;
 
 /// The history of one contact, kept while the two surfaces touch.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -43,7 +74,9 @@ pub struct NeighborList<D: Dim> {
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
-    carry: HashMap<(u32, u32), D::Tangent>,
+    carry: CarryMap<D::Tangent>,
+    fill: Vec<u32>,
+    row: Vec<u32>,
 }
 
 impl<D: Dim> NeighborList<D> {
@@ -60,7 +93,9 @@ impl<D: Dim> NeighborList<D> {
             cell_of: Vec::new(),
             cell_start: Vec::new(),
             cell_items: Vec::new(),
-            carry: HashMap::new(),
+            carry: CarryMap::default(),
+            fill: Vec::new(),
+            row: Vec::new(),
         }
     }
 
@@ -197,15 +232,16 @@ impl<D: Dim> NeighborList<D> {
         }
         self.cell_items.clear();
         self.cell_items.resize(n, 0);
-        let mut fill = self.cell_start.clone();
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.cell_start);
         for i in 0..n {
             let c = self.cell_of[i] as usize;
-            self.cell_items[fill[c] as usize] = i as u32;
-            fill[c] += 1;
+            self.cell_items[self.fill[c] as usize] = i as u32;
+            self.fill[c] += 1;
         }
 
         // Pairs: for each grain, the 3^D surrounding cells, partners of larger slot.
-        let mut row: Vec<u32> = Vec::new();
+        let mut row = std::mem::take(&mut self.row);
         let span = |c: usize, k: usize| -> (usize, usize) {
             if k >= D::D {
                 (0, 0)
@@ -253,6 +289,7 @@ impl<D: Dim> NeighborList<D> {
             }
             self.start.push(self.partner.len() as u32);
         }
+        self.row = row;
         self.finish(grains);
     }
 
