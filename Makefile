@@ -6,8 +6,10 @@ SANDPILE = $(CARGO) run --release --quiet --
 # and those that have a target but whose quick profiles are not timed yet.
 FIGURES = fig1 fig2 fig3 fig4 fig5 fig8 fig9 modes fig10 fig11 fig12 fig13 lifetime fig14
 UNTIMED =
+# The 3D figures (fig7 reads fig6's runs); their quick profiles are estimated, not yet timed.
+FIGURES3D = fig6 fig7
 
-.PHONY: all test build list report golden clean-reports bench $(FIGURES) $(UNTIMED)
+.PHONY: all test build list report golden clean-reports bench $(FIGURES) $(UNTIMED) $(FIGURES3D)
 
 build:
 	$(CARGO) build --release
@@ -20,9 +22,9 @@ list: build
 	$(SANDPILE) list --profile $(PROFILE)
 
 # One target per figure or table: `make fig10`, `make fig10 PROFILE=ci`. Experiments whose
-# outputs another reads (fig3 and fig5 read fig4; fig14 reads fig5, fig13 and lifetime) are run
-# first if missing or stale.
-$(FIGURES) $(UNTIMED): build
+# outputs another reads (fig3 and fig5 read fig4; fig14 reads fig5, fig13 and lifetime; fig7
+# reads fig6) are run first if missing or stale.
+$(FIGURES) $(UNTIMED) $(FIGURES3D): build
 	$(SANDPILE) run $@ --profile $(PROFILE) --with-deps
 
 # Every experiment (cached tasks are reused, so finished ones cost only their reduction), then
@@ -45,7 +47,12 @@ speed-vs-error: build
 clean-reports:
 	rm -rf reports/ci reports/paper
 
+# Sleeping off against on (alpha, slope, T_a, f(w), modes): reports/$(PROFILE)/sleep_effect/.
+.PHONY: sleep-effect
+sleep-effect: build
+	$(SANDPILE) run sleep_effect --profile $(PROFILE)
+
 # Our engine against LAMMPS on the standard scenes (installs lammps if missing); last line:
-# `bench: 2d_flow=<ratio> 2d_rest=<ratio> 3d_flow=<ratio|pending>`.
+# `bench: 2d_flow=<ratio> 2d_rest=<ratio> 3d_flow=<ratio>`.
 bench:
 	./scripts/bench.sh

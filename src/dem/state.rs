@@ -358,7 +358,8 @@ impl<D: Dim> SceneState<D> {
                 return Err(format!("a wall normal of length {n}"));
             }
         }
-        for &(id, _, still, _) in &self.sleep {
+        for r in &self.sleep {
+            let (id, still) = (r.id, r.still);
             if !ids.contains(&id) || !still.is_finite() {
                 return Err(format!("sleep record of grain {id} is inconsistent"));
             }

@@ -9,6 +9,8 @@ pub mod fig02_parameters;
 pub mod fig03_apex_series;
 pub mod fig04_spectra;
 pub mod fig05_alpha_vs_interval;
+pub mod fig06_angle_spectra;
+pub mod fig07_alpha_phi;
 pub mod fig08_ke_map;
 pub mod fig09_slow_modes;
 pub mod fig10_random_feed;
@@ -17,6 +19,8 @@ pub mod fig13_fluctuation;
 pub mod fig14_rescaled_alpha;
 pub mod lifetime;
 pub mod mode_memory;
+pub mod pile3d;
+pub mod sleep_effect;
 pub mod speed_vs_error;
 pub mod width_interval_sweep;
 
@@ -30,6 +34,8 @@ pub fn registry() -> Registry {
         &fig03_apex_series::Fig03,
         &fig04_spectra::Fig04,
         &fig05_alpha_vs_interval::Fig05,
+        &fig06_angle_spectra::Fig06,
+        &fig07_alpha_phi::Fig07,
         &fig08_ke_map::Fig08,
         &fig09_slow_modes::Fig09,
         &mode_memory::ModeMemory,
@@ -40,6 +46,7 @@ pub fn registry() -> Registry {
         &lifetime::Lifetime,
         &fig14_rescaled_alpha::Fig14,
         &speed_vs_error::SpeedVsError,
+        &sleep_effect::SleepEffect,
     ])
     .expect("experiment names are unique")
 }
