@@ -313,7 +313,8 @@ impl Experiment for Fig06 {
         doc.number("alpha_theta", st.fit.alpha);
         doc.number("alpha_stderr_theta", st.fit.alpha_stderr);
         doc.number("r2_theta", st.fit.r2);
-        doc.number("f_agree", f_agree);
+        // In thousandths of 1/sqrt(d/g), so that the goldens' two decimals resolve it.
+        doc.number("f_agree_x1000", 1000.0 * f_agree);
         doc.number("mobile_grains", mean(&grains));
         doc.number("awake_fraction", mean(&awake) / mean(&grains));
         doc.number("frozen_mean", mean(&frozen));
