@@ -4,8 +4,8 @@ CARGO ?= cargo
 SANDPILE = $(CARGO) run --release --quiet --
 # The experiments `make report` runs (their quick profiles are timed to fit 30 minutes each),
 # and those that have a target but whose quick profiles are not timed yet.
-FIGURES = fig1 fig2 fig3 fig4 fig10
-UNTIMED = fig13 lifetime
+FIGURES = fig1 fig2 fig3 fig4 fig5 fig8 fig9 modes fig10 fig11 fig12 fig13 lifetime fig14
+UNTIMED =
 # The 3D figures (fig7 reads fig6's runs); their quick profiles are estimated, not yet timed.
 FIGURES3D = fig6 fig7
 
@@ -22,7 +22,8 @@ list: build
 	$(SANDPILE) list --profile $(PROFILE)
 
 # One target per figure or table: `make fig10`, `make fig10 PROFILE=ci`. Experiments whose
-# outputs another reads (fig3 reads fig4) are run first if missing or stale.
+# outputs another reads (fig3 and fig5 read fig4; fig7 reads fig6; fig14 reads fig5, fig13 and
+# lifetime) are run first if missing or stale.
 $(FIGURES) $(UNTIMED) $(FIGURES3D): build
 	$(SANDPILE) run $@ --profile $(PROFILE) --with-deps
 
@@ -37,6 +38,11 @@ all report: build
 golden:
 	-$(CARGO) test --test golden
 	@echo "review: cargo insta review   (or accept all: INSTA_UPDATE=always cargo test --test golden)"
+
+# Speed against error (dt and sleeping, against wall time): reports/$(PROFILE)/speed_vs_error/.
+.PHONY: speed-vs-error
+speed-vs-error: build
+	$(SANDPILE) run $@ --profile $(PROFILE)
 
 clean-reports:
 	rm -rf reports/ci reports/paper

@@ -9,7 +9,9 @@
 //! paper's) through the [`RunContext`]. [`run_experiment`] then writes `manifest.json` ([`manifest`]):
 //! code version, config hash, seeds and the SHA-256 of every file. [`report::build_report`]
 //! gathers all experiments of a profile into `reports/<profile>/index.html` and `index.md`;
-//! [`cli`] is the command line; [`golden`] condenses a run for insta snapshot tests.
+//! [`cli`] is the command line; [`golden`] condenses a run for insta snapshot tests;
+//! [`shard`] plans an experiment's tasks as independent shard commands and merges their outputs;
+//! [`cost`] estimates a run's cost from its tasks' sizes and a measured throughput.
 //!
 //! Guarantees:
 //! - **Deterministic**: seeds come from [`derive_seed`]`(experiment, point, replica)`; tasks run
@@ -73,6 +75,7 @@
 pub mod atomic;
 pub mod cli;
 pub mod context;
+pub mod cost;
 pub mod error;
 pub mod golden;
 pub mod manifest;
@@ -82,9 +85,11 @@ pub mod report;
 pub mod result;
 pub mod runner;
 pub mod seed;
+pub mod shard;
 pub mod table;
 
 pub use context::{RunContext, Shard, Task, TaskInput};
+pub use cost::{scene_size, Estimate, TaskSize, Throughput};
 pub use error::ExperimentError;
 pub use manifest::{verify, Manifest, VerifyReport};
 pub use profile::{experiments_dir, ExperimentConfig, Profile};
@@ -92,4 +97,5 @@ pub use report::{build_report, reports_root};
 pub use result::{Comparison, ResultDoc};
 pub use runner::{run_experiment, run_experiment_with, Experiment, Registry, RunOptions};
 pub use seed::derive_seed;
+pub use shard::{merge, plan_experiment, Plan, PlannedTask};
 pub use table::{Column, Table};

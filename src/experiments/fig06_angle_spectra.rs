@@ -84,6 +84,10 @@ impl Params {
 /// Bins per decade of the agreement test.
 pub const AGREE_BINS_PER_DECADE: usize = 10;
 
+/// `(f_agree [1/sqrt(d/g)], bin frequencies, ln(S_a/S_b) per bin, 2 sigma per bin)`, the
+/// answer of [`agreement_frequency`].
+pub type Agreement = (f64, Vec<f64>, Vec<f64>, Vec<f64>);
+
 /// The frequency below which two replica-averaged spectra `a` and `b` (same frequencies, each the
 /// mean of `a.replicas` and `b.replicas` periodograms) agree: both are averaged in geometric bins
 /// of [`AGREE_BINS_PER_DECADE`] per decade, and a bin agrees when |ln(S_a / S_b)| <= 2 sigma with
@@ -93,10 +97,7 @@ pub const AGREE_BINS_PER_DECADE: usize = 10;
 /// deviation of about 1/sqrt(M). The answer is the upper edge of the last bin of the run of agreeing
 /// bins that starts at the lowest frequency (0 if the lowest bin disagrees). Returns (that
 /// frequency, the log-binned frequencies, ln(S_a/S_b) per bin, 2 sigma per bin).
-pub fn agreement_frequency(
-    a: &Spectrum,
-    b: &Spectrum,
-) -> Result<(f64, Vec<f64>, Vec<f64>, Vec<f64>), ExperimentError> {
+pub fn agreement_frequency(a: &Spectrum, b: &Spectrum) -> Result<Agreement, ExperimentError> {
     let wrap = |e| ExperimentError::wrap("agreement of spectra", e);
     if a.f != b.f {
         return Err(ExperimentError::wrap(
@@ -146,10 +147,10 @@ impl Experiment for Fig06 {
         let p: Params = ctx.params()?;
         let paper: PaperValues = ctx.paper_values_as()?;
         let pile = p.pile();
-        pile.config()?;
+        let size = pile.size()?;
         let point = format!("T={}", p.feed_interval);
         let tasks = (0..p.replicas)
-            .map(|r| Task::with_data(point.clone(), r, pile.clone()))
+            .map(|r| Task::with_data(point.clone(), r, pile.clone()).sized(size))
             .collect();
         let tables = ctx.run_tasks(tasks, |t| t.data.run(t.seed).map(|(table, _)| table))?;
         let column = |name: &str| -> Result<Vec<Vec<f64>>, ExperimentError> {
@@ -157,7 +158,6 @@ impl Experiment for Fig06 {
                 .iter()
                 .map(|t| t.values(name).map(<[f64]>::to_vec))
                 .collect::<Result<_, _>>()
-                .map_err(Into::into)
         };
         let (phi, theta) = (column("phi")?, column("theta")?);
         let sp = FittedSpectrum::of(&phi, p.sample_dt, p.fit)?;

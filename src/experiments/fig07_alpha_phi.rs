@@ -148,9 +148,9 @@ impl Experiment for Fig07 {
                 sleep: p.sleep,
                 freeze: p.freeze,
             };
-            run.config()?;
+            let size = run.size()?;
             for r in 0..p.replicas {
-                tasks.push(Task::with_data(format!("T={t}"), r, run.clone()));
+                tasks.push(Task::with_data(format!("T={t}"), r, run.clone()).sized(size));
             }
         }
         let tables = ctx.run_tasks(tasks, |t| t.data.run(t.seed).map(|(table, _)| table))?;

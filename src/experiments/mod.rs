@@ -3,16 +3,25 @@
 //! result through the framework ([`crate::experiment`]). None owns any physics.
 
 pub mod common;
+pub mod feed_stop;
 pub mod fig01_snapshots;
 pub mod fig02_parameters;
 pub mod fig03_apex_series;
 pub mod fig04_spectra;
+pub mod fig05_alpha_vs_interval;
 pub mod fig06_angle_spectra;
 pub mod fig07_alpha_phi;
+pub mod fig08_ke_map;
+pub mod fig09_slow_modes;
 pub mod fig10_random_feed;
+pub mod fig11_12_slope_state;
 pub mod fig13_fluctuation;
+pub mod fig14_rescaled_alpha;
 pub mod lifetime;
+pub mod mode_memory;
 pub mod pile3d;
+pub mod speed_vs_error;
+pub mod width_interval_sweep;
 
 use crate::experiment::Registry;
 
@@ -23,11 +32,19 @@ pub fn registry() -> Registry {
         &fig02_parameters::Fig02,
         &fig03_apex_series::Fig03,
         &fig04_spectra::Fig04,
+        &fig05_alpha_vs_interval::Fig05,
         &fig06_angle_spectra::Fig06,
         &fig07_alpha_phi::Fig07,
+        &fig08_ke_map::Fig08,
+        &fig09_slow_modes::Fig09,
+        &mode_memory::ModeMemory,
         &fig10_random_feed::Fig10,
+        &fig11_12_slope_state::Fig11,
+        &fig11_12_slope_state::Fig12,
         &fig13_fluctuation::Fig13,
         &lifetime::Lifetime,
+        &fig14_rescaled_alpha::Fig14,
+        &speed_vs_error::SpeedVsError,
     ])
     .expect("experiment names are unique")
 }
