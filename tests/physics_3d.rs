@@ -291,26 +291,57 @@ fn scene_config(width: f64, seed: u64, pile: &str) -> SceneConfig {
 /// held: the model has no rolling or twisting resistance (SPEC.md), so pure rolling and spinning
 /// about the vertical are undamped, and such a grain keeps whatever motion below the settling
 /// threshold (1e-3) it had (measured on w = 12: three lone grains near the rim moved 0.005 to
-/// 0.11 d in 500 time units at speeds up to 4.7e-4). The table is w = 12 (134 grains) instead of
-/// the paper's w = 30 (2179 grains), and this test runs 100 time units (the settling alone takes
-/// about 40 s): 500 time units are 2.8e6 steps, several minutes for 134 grains and over an hour
-/// for 2179 at the 2.5e6 to 6e6 particle-steps/s measured on the shared machine. The full 500
-/// time units are [`settled_pile_does_not_creep_500`] (ignored by default; run with --ignored).
+/// 0.11 d in 500 time units at speeds up to 4.7e-4). Sleeping is off (a sleeper cannot creep by
+/// construction). This test runs a w = 12 table (134 grains) for 100 time units (the settling
+/// alone takes about 40 s); the full 500 time units on w = 12 are
+/// [`settled_pile_does_not_creep_500`], on the paper's w = 30 (about 2200 grains, 2.8e6 steps:
+/// about half an hour of one core) [`settled_paper_pile_does_not_creep_500`], both ignored by
+/// default (run with --ignored).
 #[test]
 fn settled_pile_does_not_creep() {
-    creep(100.0);
+    let cfg = scene_config(12.0, 3, "");
+    creep(build_scene_3d(&cfg).unwrap(), 100.0);
 }
 
 /// [`settled_pile_does_not_creep`] over the full 500 time units (a few minutes).
 #[test]
 #[ignore]
 fn settled_pile_does_not_creep_500() {
-    creep(500.0);
+    let cfg = scene_config(12.0, 3, "");
+    creep(build_scene_3d(&cfg).unwrap(), 500.0);
 }
 
-fn creep(duration: f64) {
-    let cfg = scene_config(12.0, 3, "");
-    let mut scene = build_scene_3d(&cfg).unwrap();
+/// [`settled_pile_does_not_creep`] on the paper's table, w = 30, for 500 time units: the prepared
+/// pile every 3D experiment starts from (`pile3d::Pile3dRun`, cached in `$SANDPILE_STATE_DIR`;
+/// settling it costs about ten minutes of one core if it is not there), sleeping off.
+#[test]
+#[ignore]
+fn settled_paper_pile_does_not_creep_500() {
+    let run = sandpile::experiments::pile3d::Pile3dRun {
+        width: 30.0,
+        release_height: 30.0,
+        feed_interval: 2.0,
+        warmup: 0.0,
+        duration: 1.0,
+        sample_dt: 1.0,
+        dt: None,
+        settle_max_time: 500.0,
+        sleep: false,
+        freeze: false,
+    };
+    let cfg = run.config().unwrap();
+    let scene =
+        sandpile::simulate::prepared_scene_3d(&cfg, &sandpile::simulate::pile_cache_dir()).unwrap();
+    assert!(
+        scene.mobile_count() > 2000,
+        "{} grains",
+        scene.mobile_count()
+    );
+    creep(scene, 500.0);
+}
+
+fn creep(mut scene: sandpile::dem::scene::Scene<D3>, duration: f64) {
+    assert!(!scene.world.sleep.enabled());
     scene.feeder.enabled = false;
     let x0 = scene.world.grains.x.clone();
     let held: Vec<bool> = scene

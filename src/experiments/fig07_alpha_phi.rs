@@ -9,9 +9,10 @@
 //! replica-averaged spectrum of phi and its power-law fit over the profile's window; a plot of
 //! alpha_phi against T with the fits' standard errors.
 //!
-//! Fig. 5's 2D alphas are not drawn beside ours: the framework reads another experiment's
-//! outputs only as a declared dependency, which would make `make fig7` run the whole of Fig. 5;
-//! compare with `reports/<profile>/fig05*/result.toml` by eye.
+//! Fig. 5's 2D alphas (its `alpha.csv` at the same profile, a declared dependency: `make fig7`
+//! runs Fig. 5 first if its outputs are missing or stale) are drawn beside ours, and the paper's
+//! "alpha_phi > alpha of Fig. 5" is checked at the T both have: per such T, alpha_phi minus the
+//! mean of Fig. 5's alphas over its widths, averaged over those T.
 
 use super::common::FittedSpectrum;
 use super::pile3d::Pile3dRun;
@@ -65,6 +66,51 @@ struct PaperValues {
 }
 
 const FIG06: &str = "fig06_angle_spectra";
+const FIG05: &str = "fig05_alpha_vs_interval";
+
+/// alpha_phi against Fig. 5's 2D alphas at the T both have.
+struct Against2d {
+    /// The common T [sqrt(d/g)].
+    t: Vec<f64>,
+    /// alpha_phi at those T.
+    alpha_3d: Vec<f64>,
+    /// Fig. 5's alphas at those T, averaged over its widths.
+    alpha_2d: Vec<f64>,
+    /// Fig. 5's widths at those T [1].
+    widths: Vec<f64>,
+    /// alpha_phi - alpha_2d.
+    diff: Vec<f64>,
+    /// Standard error of `diff` (the fits' errors combined; the 2D mean's as sqrt(sum e^2) / n).
+    diff_err: Vec<f64>,
+}
+
+/// Pairs our (T, alpha_phi, stderr) with Fig. 5's rows (w, T, alpha, stderr) at equal T.
+fn against_2d(ts: &[f64], alphas: &[f64], errs: &[f64], fig5: &[[f64; 4]]) -> Against2d {
+    let mut out = Against2d {
+        t: vec![],
+        alpha_3d: vec![],
+        alpha_2d: vec![],
+        widths: vec![],
+        diff: vec![],
+        diff_err: vec![],
+    };
+    for k in 0..ts.len() {
+        let rows: Vec<&[f64; 4]> = fig5.iter().filter(|r| r[1] == ts[k]).collect();
+        if rows.is_empty() {
+            continue;
+        }
+        let n = rows.len() as f64;
+        let mean = rows.iter().map(|r| r[2]).sum::<f64>() / n;
+        let err = rows.iter().map(|r| r[3] * r[3]).sum::<f64>().sqrt() / n;
+        out.t.push(ts[k]);
+        out.alpha_3d.push(alphas[k]);
+        out.alpha_2d.push(mean);
+        out.widths.push(n);
+        out.diff.push(alphas[k] - mean);
+        out.diff_err.push(errs[k].hypot(err));
+    }
+    out
+}
 
 fn replicas_text(n: u64) -> String {
     format!("{n} replica{}", if n == 1 { "" } else { "s" })
@@ -81,7 +127,7 @@ impl Experiment for Fig07 {
         "Fig. 7: alpha_phi against T, 3D, w = 30, H = 30"
     }
     fn depends_on(&self) -> &'static [&'static str] {
-        &[FIG06]
+        &[FIG05, FIG06]
     }
 
     fn run(&self, ctx: &mut RunContext) -> Result<(), ExperimentError> {
@@ -210,22 +256,57 @@ impl Experiment for Fig07 {
                 .with("alpha_phi", "1", alphas.clone())
                 .with("alpha_stderr", "1", errs.clone()),
         )?;
+        // Fig. 5's 2D alphas, one group per width.
+        let a5 = ctx.read_dependency_table(FIG05, "alpha.csv")?;
+        let fig5: Vec<[f64; 4]> = {
+            let (w, t, a, e) = (
+                a5.values("w")?,
+                a5.values("T")?,
+                a5.values("alpha")?,
+                a5.values("alpha_stderr")?,
+            );
+            (0..w.len()).map(|i| [w[i], t[i], a[i], e[i]]).collect()
+        };
+        let mut groups = vec![plot::Group {
+            label: format!("3D, w = {} (alpha_phi)", p.width),
+            x: ts.clone(),
+            y: alphas.clone(),
+            y_err: Some(errs.clone()),
+        }];
+        let mut widths5: Vec<f64> = fig5.iter().map(|r| r[0]).collect();
+        widths5.sort_by(f64::total_cmp);
+        widths5.dedup();
+        for w in widths5 {
+            let rows: Vec<&[f64; 4]> = fig5.iter().filter(|r| r[0] == w).collect();
+            groups.push(plot::Group {
+                label: format!("2D, w = {w} (Fig. 5)"),
+                x: rows.iter().map(|r| r[1]).collect(),
+                y: rows.iter().map(|r| r[2]).collect(),
+                y_err: Some(rows.iter().map(|r| r[3]).collect()),
+            });
+        }
+        let vs = against_2d(&ts, &alphas, &errs, &fig5);
+        ctx.write_table(
+            "alpha_phi_vs_2d.csv",
+            &Table::new()
+                .with("T", "sqrt(d/g)", vs.t.clone())
+                .with("alpha_phi", "1", vs.alpha_3d.clone())
+                .with("alpha_2d_mean", "1", vs.alpha_2d.clone())
+                .with("widths_2d", "1", vs.widths.clone())
+                .with("difference", "1", vs.diff.clone())
+                .with("difference_stderr", "1", vs.diff_err.clone()),
+        )?;
         let svg = plot::scatter_svg(&plot::ScatterPlot {
             title: format!(
-                "3D, w = {}, H = {}: alpha_phi against T",
+                "alpha_phi (3D, w = {}, H = {}) and Fig. 5's alpha against T",
                 p.width, p.release_height
             ),
             x: plot::Axis {
                 scale: plot::Scale::Log,
                 ..plot::Axis::linear("T [sqrt(d/g)]")
             },
-            y: plot::Axis::linear("alpha_phi"),
-            groups: vec![plot::Group {
-                label: format!("3D, w = {}", p.width),
-                x: ts.clone(),
-                y: alphas.clone(),
-                y_err: Some(errs.clone()),
-            }],
+            y: plot::Axis::linear("alpha"),
+            groups,
             h_lines: vec![
                 plot::HLine {
                     y: -1.0,
@@ -291,12 +372,46 @@ impl Experiment for Fig07 {
             .with_err(errs[0])
         };
         doc.compare(small);
-        doc.notes.push(
-            "The paper's \"alpha_phi > alpha of Fig. 5\" is not checked here: Fig. 5 is not a \
-             dependency of Fig. 7 (that would make `make fig7` run all of Fig. 5); compare with \
-             fig05's result.toml at the same profile."
-                .into(),
-        );
+        if vs.t.is_empty() {
+            doc.notes.push(
+                "The paper's \"alpha_phi > alpha of Fig. 5\" is not checked: Fig. 5 has none of \
+                 our T at this profile."
+                    .into(),
+            );
+        } else {
+            let m = vs.t.len() as f64;
+            let mean = vs.diff.iter().sum::<f64>() / m;
+            let err = vs.diff_err.iter().map(|e| e * e).sum::<f64>().sqrt() / m;
+            let per_t: Vec<String> = (0..vs.t.len())
+                .map(|k| {
+                    format!(
+                        "T = {}: {:.2} vs {:.2} ({} w)",
+                        vs.t[k], vs.alpha_3d[k], vs.alpha_2d[k], vs.widths[k]
+                    )
+                })
+                .collect();
+            let quantity = "alpha_phi - alpha of Fig. 5 (mean over the common T)";
+            let c = if at_paper {
+                Comparison::trend(
+                    quantity,
+                    "",
+                    mean,
+                    "alpha_phi > alpha of Fig. 5",
+                    mean > 2.0 * err,
+                )
+                .with_err(err)
+            } else {
+                Comparison::info(quantity, "", mean).with_err(err)
+            };
+            doc.compare(c.with_note(format!(
+                "reproduced if positive by more than 2 standard errors; per T, alpha_phi vs the \
+                 mean of Fig. 5's alphas over its widths (Fig. 5: 2D, H = 20, its own fit \
+                 window): {}",
+                per_t.join("; ")
+            )));
+            doc.number("alpha_phi_minus_2d", mean);
+            doc.number("alpha_phi_minus_2d_stderr", err);
+        }
         ctx.write_result(&doc)?;
         Ok(())
     }
