@@ -4,12 +4,10 @@ CARGO ?= cargo
 SANDPILE = $(CARGO) run --release --quiet --
 # The experiments `make report` runs (their quick profiles are timed to fit 30 minutes each),
 # and those that have a target but whose quick profiles are not timed yet.
-FIGURES = fig1 fig2 fig3 fig4 fig5 fig8 fig9 modes fig10 fig11 fig12 fig13 lifetime fig14
+FIGURES = fig1 fig2 fig3 fig4 fig5 fig6 fig7 fig8 fig9 modes fig10 fig11 fig12 fig13 lifetime fig14
 UNTIMED =
-# The 3D figures (fig7 reads fig6's runs); their quick profiles are estimated, not yet timed.
-FIGURES3D = fig6 fig7
 
-.PHONY: all test build list report golden clean-reports bench $(FIGURES) $(UNTIMED) $(FIGURES3D)
+.PHONY: all test build list report golden clean-reports bench $(FIGURES) $(UNTIMED)
 
 build:
 	$(CARGO) build --release
@@ -22,9 +20,9 @@ list: build
 	$(SANDPILE) list --profile $(PROFILE)
 
 # One target per figure or table: `make fig10`, `make fig10 PROFILE=ci`. Experiments whose
-# outputs another reads (fig3 and fig5 read fig4; fig7 reads fig6; fig14 reads fig5, fig13 and
-# lifetime) are run first if missing or stale.
-$(FIGURES) $(UNTIMED) $(FIGURES3D): build
+# outputs another reads (fig3 and fig5 read fig4; fig7 reads fig5 and fig6; fig14 reads fig5,
+# fig13 and lifetime) are run first if missing or stale.
+$(FIGURES) $(UNTIMED): build
 	$(SANDPILE) run $@ --profile $(PROFILE) --with-deps
 
 # Every experiment (cached tasks are reused, so finished ones cost only their reduction), then
