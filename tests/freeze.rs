@@ -66,9 +66,9 @@ fn buried_grains_freeze_and_do_not_move() {
         .run(20.0, 0.05, |s| {
             let d = depths(s);
             let sl = &s.world.sleep;
-            for i in 0..s.world.grains.len() {
+            for (i, &depth) in d.iter().enumerate().take(s.world.grains.len()) {
                 if sl.asleep[i] && sl.frozen[i] {
-                    assert!(d[i] > 2.0, "frozen grain at depth {}", d[i]);
+                    assert!(depth > 2.0, "frozen grain at depth {depth}");
                     checked += 1;
                 } else {
                     thawed_once.insert(s.world.grains.id[i]);
@@ -113,9 +113,9 @@ fn uncovered_grains_thaw() {
     let d = depths(&scene);
     let sl = &scene.world.sleep;
     assert!(sl.thawed > thawed0, "nothing thawed");
-    for i in 0..scene.world.grains.len() {
+    for (i, &depth) in d.iter().enumerate().take(scene.world.grains.len()) {
         if sl.asleep[i] && sl.frozen[i] {
-            assert!(d[i] > 2.0);
+            assert!(depth > 2.0, "frozen grain at depth {depth}");
         }
     }
 }

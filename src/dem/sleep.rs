@@ -503,7 +503,7 @@ pub fn burial_depths<D: Dim>(grains: &Grains<D>, probe: f64, out: &mut Vec<f64>)
     let pile: Vec<usize> = (0..n)
         .filter(|&i| grains.is_fixed(i) || grains.n_contacts[i] > 0)
         .collect();
-    if pile.is_empty() || !(probe > 0.0) {
+    if pile.is_empty() || probe.is_nan() || probe <= 0.0 {
         return;
     }
     // Grid over the pile grains' horizontal bounding box (the second axis is one cell in 2D).
@@ -526,7 +526,7 @@ pub fn burial_depths<D: Dim>(grains: &Grains<D>, probe: f64, out: &mut Vec<f64>)
         let cx = ((coord(i, 0) - lo[0]) / size).floor();
         let cy = ((coord(i, 1) - lo[1]) / size).floor();
         (cx >= 0.0 && cy >= 0.0 && (cx as usize) < nx && (cy as usize) < ny)
-            .then(|| (cx as usize, cy as usize))
+            .then_some((cx as usize, cy as usize))
     };
     // Counting sort of the pile grains into cells (CSR), ascending slots within a cell.
     let mut start = vec![0u32; nx * ny + 1];

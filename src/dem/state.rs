@@ -359,9 +359,8 @@ impl<D: Dim> SceneState<D> {
             }
         }
         for r in &self.sleep {
-            let (id, still) = (r.id, r.still);
-            if !ids.contains(&id) || !still.is_finite() {
-                return Err(format!("sleep record of grain {id} is inconsistent"));
+            if !ids.contains(&r.id) || !r.still.is_finite() || !r.buried.is_finite() {
+                return Err(format!("sleep record of grain {} is inconsistent", r.id));
             }
         }
         if let Some(d) = &self.dynamics {

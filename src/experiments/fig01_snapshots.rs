@@ -151,7 +151,7 @@ impl Experiment for Fig01 {
             dt: None,
             sleep: false,
         };
-        let size = pile.size()?;
+        let size_2d = pile.size()?;
         let q = &p.pile_3d;
         let pile3 = Pile3dRun {
             width: q.width,
@@ -165,13 +165,13 @@ impl Experiment for Fig01 {
             sleep: q.sleep,
             freeze: q.freeze,
         };
-        pile3.config()?;
+        let size_3d = pile3.size()?;
         ctx.seed("2d", 0);
         // Both snapshots in one task list, so that they run side by side.
         let tables = ctx.run_tasks(
             vec![
-                Task::with_data("2d", 0, Snapshot::Flat(pile)).sized(size),
-                Task::with_data("3d", 0, Snapshot::Solid(pile3.clone())),
+                Task::with_data("2d", 0, Snapshot::Flat(pile)).sized(size_2d),
+                Task::with_data("3d", 0, Snapshot::Solid(pile3.clone())).sized(size_3d),
             ],
             |t| match &t.data {
                 Snapshot::Flat(run) => {

@@ -19,6 +19,7 @@ use crate::dem::grain::Grains;
 use crate::dem::scene::Scene;
 use crate::dem::sleep::{FreezeConfig, SleepConfig};
 use crate::dem::D3;
+use crate::experiment::cost::{scene_size, TaskSize};
 use crate::experiment::{derive_seed, ExperimentError, Table};
 use crate::observe::{sample_3d, OBSERVABLE_COLUMNS_3D};
 use crate::simulate::{pile_cache_dir, prepared_scene_3d};
@@ -107,6 +108,12 @@ impl Pile3dRun {
         cfg.validate()
             .map_err(|e| ExperimentError::wrap("3D scene config", e))?;
         Ok(cfg)
+    }
+
+    /// The run's size for cost estimates: initial grains x steps
+    /// ([`crate::experiment::cost::scene_size`]).
+    pub fn size(&self) -> Result<TaskSize, ExperimentError> {
+        scene_size(&self.config()?).map_err(|e| ExperimentError::wrap("task size", e))
     }
 
     /// The prepared pile (cached in `cache_dir`) with its random stream re-seeded by `seed` (see
