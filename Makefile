@@ -50,6 +50,11 @@ clean-reports:
 sleep-effect: build
 	$(SANDPILE) run sleep_effect --profile $(PROFILE)
 
+# Sleeping and freezing on the fed 3D pile (off / sleep / sleep + freeze): reports/$(PROFILE)/freeze_effect/.
+.PHONY: freeze-effect
+freeze-effect: build
+	$(SANDPILE) run freeze_effect --profile $(PROFILE)
+
 # Our engine against LAMMPS on the standard scenes (installs lammps if missing); last line:
 # `bench: 2d_flow=<ratio> 2d_rest=<ratio> 3d_flow=<ratio>`.
 bench:

@@ -1,7 +1,7 @@
 //! Freezing of long-buried grains (`sandpile::dem::sleep`, `[sleep.freeze]`): in a fed 2D pile,
 //! grains buried deeper than the threshold freeze and then do not move at all, grains uncovered
 //! by erosion thaw, a run with frozen grains resumes bit-identically from a state file, and the
-//! pile's statistics do not change.
+//! pile's statistics do not change beyond the seed-to-seed spread.
 
 use sandpile::dem::config::SceneConfig;
 use sandpile::dem::scene::{build_scene_2d, Scene};
@@ -13,13 +13,19 @@ use std::collections::{HashMap, HashSet};
 use std::path::Path;
 
 /// A 2D scene fed at T = 2 with sleeping, and freezing if `freeze`: buried deeper than 2 d and
-/// still for 4 time units, checked every `check` time units.
+/// still for 4 time units (a quick criterion, so that freezing engages within a short test),
+/// checked every `check` time units.
 fn config(width: f64, seed: u64, freeze: bool, check: f64) -> SceneConfig {
+    config_with(width, seed, freeze, check, 4.0)
+}
+
+/// [`config`] with the freezing time `time` [sqrt(d/g)] (the default criterion: 20).
+fn config_with(width: f64, seed: u64, freeze: bool, check: f64, time: f64) -> SceneConfig {
     SceneConfig::from_toml(
         &format!(
             "width = {width}\nduration = 1\nseed = {seed}\nfeed_interval = 2\n\
              [sleep]\nenabled = true\n\
-             [sleep.freeze]\nenabled = {freeze}\ndepth = 2.0\ntime = 4.0\ncheck_interval = {check}\n"
+             [sleep.freeze]\nenabled = {freeze}\ndepth = 2.0\ntime = {time}\ncheck_interval = {check}\n"
         ),
         Path::new("test"),
     )
@@ -158,64 +164,88 @@ fn frozen_state_survives_a_state_file() {
     assert!(a.world.sleep.froze > 0);
 }
 
-/// Mean, and standard error from 10 blocks (the series are correlated).
-fn mean_se(v: &[f64]) -> (f64, f64) {
-    let m = v.iter().sum::<f64>() / v.len() as f64;
-    let b = v.len() / 10;
-    let blocks: Vec<f64> = v
-        .chunks(b)
-        .take(10)
-        .map(|c| c.iter().sum::<f64>() / c.len() as f64)
-        .collect();
-    let var = blocks.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / 9.0;
-    (m, (var / 10.0).sqrt())
+/// Per-run time averages of a w = 30 pile fed at T = 2 for 300 time units, over the last 200:
+/// (N, x_top, y_top, fraction of grains frozen), sleeping on, freezing if `freeze` with the quick
+/// criterion of [`config`] (2 d, 4 time units: it freezes about a third of the grains, where the
+/// default 20 time units freeze 4% of this small, busy 2D pile).
+fn fed_means(seed: u64, freeze: bool) -> [f64; 4] {
+    let cfg = config(30.0, seed, freeze, 0.5);
+    let mut scene = build_scene_2d(&cfg).unwrap();
+    let mut sum = [0.0; 4];
+    let mut count = 0.0;
+    scene
+        .run(300.0, 1.0, |s| {
+            if s.world.t > 100.0 {
+                let smp = sample(&s.world.grains, s.world.t);
+                sum[0] += smp.n_grains;
+                sum[1] += smp.x_top;
+                sum[2] += smp.y_top;
+                sum[3] += s.world.sleep.frozen_count() as f64 / smp.n_grains;
+                count += 1.0;
+            }
+        })
+        .unwrap();
+    sum.map(|x| x / count)
 }
 
-/// A w = 30 pile fed at T = 2 for 400 time units (statistics of the last 300) keeps the same
-/// mean grain count and apex position with and without freezing (sleeping on in both), within 3
-/// combined standard errors plus 1 grain / 0.5 d for the short series.
+/// Freezing changes no statistic of a fed 2D pile beyond the ensemble's error: for seeds 1 to 6,
+/// a w = 30 pile fed at T = 2 for 300 time units with and without freezing ([`fed_means`]; sleeping
+/// on in both). Per seed, the time averages over the last 200 time units of
+/// N, x_top and y_top; compared: the mean over seeds of the paired differences (on - off), within
+/// 3 standard errors of that mean (sample std of the differences / sqrt(6)) plus 2 grains / 0.2 d.
 ///
-/// KNOWN FAILURE (issue 5 stays open): on main at the fig3d merge it gives N = 227.0 +- 2.3 without
-/// and 210.8 +- 2.8 with freezing, y_top 8.85 +- 0.08 against 8.18 +- 0.11 (33% of the grains
-/// frozen). Either the freeze criterion changes the pile or these per-sample errors (autocorrelated
-/// samples) are too small; not yet decided. Run it with `cargo test --test freeze -- --ignored`.
+/// The error must come from the ensemble: the pile is still growing (N ~ 210 at t = 0, ~240 at
+/// t = 200) and wanders between long-lived asymmetric states, so the seed-to-seed spread of the
+/// 200-unit averages (e.g. N = 227.0, 211.0, 200.9 for seeds 5, 6, 7 without freezing) is far
+/// larger than the standard errors of one series' blocks. An earlier version of this test
+/// compared one seed per arm with block errors and "failed" (227.0 +- 2.3 without against
+/// 210.8 +- 2.8 with freezing): that gap is the spread between trajectories, not an effect of
+/// freezing (seed 5 with the default criterion gave 226.7).
+///
+/// Measured (on - off, mean over the 6 seeds): with this test's criterion (38% of the grains
+/// frozen) N -1.96 +- 4.04, x_top -0.51 +- 0.45, y_top -0.09 +- 0.18 d; the spread of N over the
+/// seeds is larger with freezing (sd 8.5 against 4.7). With the default criterion (20 time
+/// units; 4.2% frozen): N -0.07 +- 1.26, x_top -0.35 +- 0.35, y_top 0.02 +- 0.11. The 3D
+/// counterpart, on the paper's pile, is the `freeze_effect` experiment.
 #[test]
-#[ignore = "known failure: freezing changes the fed 2D pile (N 227 -> 211); see the doc comment"]
 fn fed_pile_statistics_unchanged_by_freezing() {
-    let run = |freeze: bool| {
-        let cfg = config(30.0, 5, freeze, 0.5);
-        let mut scene = build_scene_2d(&cfg).unwrap();
-        let (mut n, mut x, mut y, mut frozen) = (vec![], vec![], vec![], 0.0);
-        scene
-            .run(400.0, 1.0, |s| {
-                if s.world.t > 100.0 {
-                    let smp = sample(&s.world.grains, s.world.t);
-                    n.push(smp.n_grains);
-                    x.push(smp.x_top);
-                    y.push(smp.y_top);
-                    frozen += s.world.sleep.frozen_count() as f64 / smp.n_grains;
-                }
-            })
-            .unwrap();
-        let f = frozen / n.len() as f64;
-        (mean_se(&n), mean_se(&x), mean_se(&y), f)
-    };
-    let (n0, x0, y0, _) = run(false);
-    let (n1, x1, y1, f1) = run(true);
-    eprintln!(
-        "sleep:        N = {:.1} +- {:.1}, x_top = {:.2} +- {:.2}, y_top = {:.2} +- {:.2}",
-        n0.0, n0.1, x0.0, x0.1, y0.0, y0.1
+    let seeds: Vec<u64> = (1..=6).collect();
+    // Two threads: the runs without freezing on one, those with it on the other.
+    let (off, on) = std::thread::scope(|sc| {
+        let a = sc.spawn(|| {
+            seeds
+                .iter()
+                .map(|&s| fed_means(s, false))
+                .collect::<Vec<_>>()
+        });
+        let b = sc.spawn(|| {
+            seeds
+                .iter()
+                .map(|&s| fed_means(s, true))
+                .collect::<Vec<_>>()
+        });
+        (a.join().unwrap(), b.join().unwrap())
+    });
+    let runs: Vec<([f64; 4], [f64; 4])> = off.into_iter().zip(on).collect();
+    let k = seeds.len() as f64;
+    for (name, q, floor) in [("N", 0, 2.0), ("x_top", 1, 0.2), ("y_top", 2, 0.2)] {
+        let d: Vec<f64> = runs.iter().map(|(off, on)| on[q] - off[q]).collect();
+        let mean = d.iter().sum::<f64>() / k;
+        let sd = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (k - 1.0)).sqrt();
+        let se = sd / k.sqrt();
+        let off: Vec<String> = runs.iter().map(|r| format!("{:.2}", r.0[q])).collect();
+        let on: Vec<String> = runs.iter().map(|r| format!("{:.2}", r.1[q])).collect();
+        eprintln!("{name}: off {off:?}, on {on:?}; on - off = {mean:.2} +- {se:.2} (sd {sd:.2})");
+        assert!(
+            mean.abs() <= 3.0 * se + floor,
+            "{name}: freezing changes the mean by {mean:.2} +- {se:.2}"
+        );
+    }
+    let frozen = runs.iter().map(|r| r.1[3]).sum::<f64>() / k;
+    eprintln!("frozen fraction (freezing on): {frozen:.3}");
+    assert!(frozen > 0.05, "freezing did not engage ({frozen})");
+    assert!(
+        runs.iter().all(|r| r.0[3] == 0.0),
+        "froze with freezing off"
     );
-    eprintln!(
-        "sleep+freeze: N = {:.1} +- {:.1}, x_top = {:.2} +- {:.2}, y_top = {:.2} +- {:.2}, \
-         frozen {f1:.2}",
-        n1.0, n1.1, x1.0, x1.1, y1.0, y1.1
-    );
-    let close = |a: (f64, f64), b: (f64, f64), floor: f64| {
-        (a.0 - b.0).abs() < 3.0 * (a.1 * a.1 + b.1 * b.1).sqrt() + floor
-    };
-    assert!(f1 > 0.05, "freezing did not engage ({f1})");
-    assert!(close(n0, n1, 1.0), "grain count {n0:?} vs {n1:?}");
-    assert!(close(x0, x1, 0.5), "apex x {x0:?} vs {x1:?}");
-    assert!(close(y0, y1, 0.5), "apex y {y0:?} vs {y1:?}");
 }

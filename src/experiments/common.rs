@@ -195,6 +195,64 @@ pub fn mean_sem(v: &[f64]) -> (f64, f64) {
     (mean, (var / n).sqrt())
 }
 
+/// A measured value with its standard error, for a reference run (`off`) and a changed run
+/// (`on`), e.g. sleeping off and on.
+#[derive(Clone, Copy, Debug)]
+pub struct Pair {
+    /// The reference run's value and standard error.
+    pub off: (f64, f64),
+    /// The changed run's value and standard error.
+    pub on: (f64, f64),
+}
+
+impl Pair {
+    /// on - off.
+    pub fn diff(&self) -> f64 {
+        self.on.0 - self.off.0
+    }
+    /// The difference's standard error: the two errors combined (independent runs).
+    pub fn sigma(&self) -> f64 {
+        (self.off.1.powi(2) + self.on.1.powi(2)).sqrt()
+    }
+    /// The difference over its standard error (0 for 0 / 0, infinite for x / 0).
+    pub fn z(&self) -> f64 {
+        let s = self.sigma();
+        if s > 0.0 {
+            self.diff() / s
+        } else if self.diff() == 0.0 {
+            0.0
+        } else {
+            f64::INFINITY
+        }
+    }
+}
+
+/// `f` of every block of every series (`blocks` equal blocks per series; the remainder of a
+/// series that does not divide is left out of the last block), pooled: mean and standard error.
+pub fn block_stat(
+    series: &[&Table],
+    blocks: usize,
+    f: impl Fn(&Table, usize, usize) -> Result<Option<f64>, ExperimentError>,
+) -> Result<(f64, f64), ExperimentError> {
+    let mut vals = Vec::new();
+    for t in series {
+        let n = t.values("t")?.len();
+        let len = n / blocks;
+        if len == 0 {
+            continue;
+        }
+        for b in 0..blocks {
+            if let Some(v) = f(t, b * len, (b + 1) * len)? {
+                vals.push(v);
+            }
+        }
+    }
+    if vals.is_empty() {
+        return Ok((f64::NAN, f64::NAN));
+    }
+    Ok(mean_sem(&vals))
+}
+
 /// Sorts shaded intervals (stably) by the position of their label in `order`, so that each label
 /// gets the same shading colour in every plot (colours go by first appearance); labels not in
 /// `order` go last.
@@ -247,4 +305,44 @@ pub fn width_sweep(
         .chunks(replicas as usize)
         .map(<[Table]>::to_vec)
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The block statistic of a known series: blocks [1, 2] and [3, 4] of a mean give 1.5 and
+    /// 3.5, mean 2.5, standard error |3.5 - 1.5| / 2 = 1 (sample std sqrt(2) over sqrt(2)).
+    #[test]
+    fn block_stat_of_a_ramp() {
+        let t = Table::new().with("t", "", vec![1.0, 2.0, 3.0, 4.0]).with(
+            "x",
+            "",
+            vec![1.0, 2.0, 3.0, 4.0],
+        );
+        let (m, e) = block_stat(&[&t], 2, |t, a, b| {
+            let v = &t.values("x")?[a..b];
+            Ok(Some(v.iter().sum::<f64>() / v.len() as f64))
+        })
+        .unwrap();
+        assert!(
+            (m - 2.5).abs() < 1e-12 && (e - 1.0).abs() < 1e-12,
+            "{m} {e}"
+        );
+    }
+
+    /// z of a pair: the difference over the combined error; zero difference with zero errors is 0.
+    #[test]
+    fn pair_z() {
+        let p = Pair {
+            off: (1.0, 0.3),
+            on: (2.0, 0.4),
+        };
+        assert!((p.z() - 2.0).abs() < 1e-12);
+        let q = Pair {
+            off: (1.0, 0.0),
+            on: (1.0, 0.0),
+        };
+        assert_eq!(q.z(), 0.0);
+    }
 }

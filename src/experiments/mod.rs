@@ -17,6 +17,7 @@ pub mod fig10_random_feed;
 pub mod fig11_12_slope_state;
 pub mod fig13_fluctuation;
 pub mod fig14_rescaled_alpha;
+pub mod freeze_effect;
 pub mod lifetime;
 pub mod mode_memory;
 pub mod pile3d;
@@ -47,6 +48,7 @@ pub fn registry() -> Registry {
         &fig14_rescaled_alpha::Fig14,
         &speed_vs_error::SpeedVsError,
         &sleep_effect::SleepEffect,
+        &freeze_effect::FreezeEffect,
     ])
     .expect("experiment names are unique")
 }

@@ -144,6 +144,19 @@ impl Pile3dRun {
         seed: u64,
         cache_dir: &Path,
     ) -> Result<(Table, Grains<D3>), ExperimentError> {
+        self.run_with(seed, cache_dir, &[], |_| Vec::new())
+    }
+
+    /// [`Pile3dRun::run_in`] with extra columns: `extra` (names and units) appended to
+    /// [`columns`], their values from `sample` at every sample (one value per extra column).
+    /// The trajectory is the same as `run_in`'s: `sample` only reads the scene.
+    pub fn run_with(
+        &self,
+        seed: u64,
+        cache_dir: &Path,
+        extra: &[(&'static str, &'static str)],
+        sample: impl Fn(&Scene<D3>) -> Vec<f64>,
+    ) -> Result<(Table, Grains<D3>), ExperimentError> {
         let mut scene = self.scene_in(seed, cache_dir)?;
         let wrap = |e| ExperimentError::wrap("3D pile run", e);
         if self.warmup > 0.0 {
@@ -167,11 +180,26 @@ impl Pile3dRun {
                     mobile as f64
                 });
                 row.push(sl.frozen_count() as f64);
+                row.extend(sample(s));
                 rows.push(row);
             })
             .map_err(wrap)?;
         let mut table = Table::new();
-        for (k, (name, unit)) in columns().into_iter().enumerate() {
+        let mut all = columns();
+        all.extend_from_slice(extra);
+        if let Some(r) = rows.first() {
+            if r.len() != all.len() {
+                return Err(ExperimentError::wrap(
+                    "3D pile run",
+                    format!(
+                        "{} extra columns named, {} sampled",
+                        extra.len(),
+                        r.len() + extra.len() - all.len()
+                    ),
+                ));
+            }
+        }
+        for (k, (name, unit)) in all.into_iter().enumerate() {
             table = table.with(name, unit, rows.iter().map(|r| r[k]).collect());
         }
         Ok((table, scene.world.grains))

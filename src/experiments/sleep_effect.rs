@@ -25,7 +25,7 @@
 //!
 //! Composition only: the physics is in [`crate::dem`], the statistics in [`crate::analysis`].
 
-use super::common::{mean_sem, FittedSpectrum, PileRun};
+use super::common::{block_stat, mean_sem, FittedSpectrum, Pair, PileRun};
 use crate::analysis::{avalanche_runs, classify_active_window, fluctuation, Mode};
 use crate::dem::config::FeedPoint;
 use crate::experiment::{
@@ -182,58 +182,6 @@ fn run_job(job: &Job, seed: u64) -> Result<Table, ExperimentError> {
 
 /// Sleeping off (index 0) or on (1).
 const MODES: [&str; 2] = ["off", "on"];
-
-/// A measured value with its standard error, for off and on.
-#[derive(Clone, Copy, Debug)]
-struct Pair {
-    off: (f64, f64),
-    on: (f64, f64),
-}
-
-impl Pair {
-    fn diff(&self) -> f64 {
-        self.on.0 - self.off.0
-    }
-    fn sigma(&self) -> f64 {
-        (self.off.1.powi(2) + self.on.1.powi(2)).sqrt()
-    }
-    fn z(&self) -> f64 {
-        let s = self.sigma();
-        if s > 0.0 {
-            self.diff() / s
-        } else if self.diff() == 0.0 {
-            0.0
-        } else {
-            f64::INFINITY
-        }
-    }
-}
-
-/// `f` of every block of every series (`blocks` equal blocks per series; the remainder of a
-/// series that does not divide is left out of the last block), pooled: mean and standard error.
-fn block_stat(
-    series: &[&Table],
-    blocks: usize,
-    f: impl Fn(&Table, usize, usize) -> Result<Option<f64>, ExperimentError>,
-) -> Result<(f64, f64), ExperimentError> {
-    let mut vals = Vec::new();
-    for t in series {
-        let n = t.values("t")?.len();
-        let len = n / blocks;
-        if len == 0 {
-            continue;
-        }
-        for b in 0..blocks {
-            if let Some(v) = f(t, b * len, (b + 1) * len)? {
-                vals.push(v);
-            }
-        }
-    }
-    if vals.is_empty() {
-        return Ok((f64::NAN, f64::NAN));
-    }
-    Ok(mean_sem(&vals))
-}
 
 /// The work ratio off / on of paired series: mobile grains summed over the samples of the
 /// sleep-off runs over awake grains summed over those of the sleep-on runs.
@@ -737,40 +685,5 @@ mod tests {
         let all =
             crate::experiment::profile::check_all_profiles::<Params>(&dir, "sleep_effect").unwrap();
         assert_eq!(all.len(), 3);
-    }
-
-    /// The block statistic of a known series: blocks [1, 2] and [3, 4] of a mean give 1.5 and
-    /// 3.5, mean 2.5, standard error |3.5 - 1.5| / 2 = 1 (sample std sqrt(2) over sqrt(2)).
-    #[test]
-    fn block_stat_of_a_ramp() {
-        let t = Table::new().with("t", "", vec![1.0, 2.0, 3.0, 4.0]).with(
-            "x",
-            "",
-            vec![1.0, 2.0, 3.0, 4.0],
-        );
-        let (m, e) = block_stat(&[&t], 2, |t, a, b| {
-            let v = &t.values("x")?[a..b];
-            Ok(Some(v.iter().sum::<f64>() / v.len() as f64))
-        })
-        .unwrap();
-        assert!(
-            (m - 2.5).abs() < 1e-12 && (e - 1.0).abs() < 1e-12,
-            "{m} {e}"
-        );
-    }
-
-    /// z of a pair: the difference over the combined error; zero difference with zero errors is 0.
-    #[test]
-    fn pair_z() {
-        let p = Pair {
-            off: (1.0, 0.3),
-            on: (2.0, 0.4),
-        };
-        assert!((p.z() - 2.0).abs() < 1e-12);
-        let q = Pair {
-            off: (1.0, 0.0),
-            on: (1.0, 0.0),
-        };
-        assert_eq!(q.z(), 0.0);
     }
 }
