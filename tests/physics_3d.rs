@@ -343,6 +343,10 @@ fn settled_paper_pile_does_not_creep_500() {
 fn creep(mut scene: sandpile::dem::scene::Scene<D3>, duration: f64) {
     assert!(!scene.world.sleep.enabled());
     scene.feeder.enabled = false;
+    // A few steps first, so that the contact counts are those of the current positions: a pile
+    // loaded from its state file carries none until the first force evaluation (the w = 30 run
+    // of 2026-12-17 counted 0 held grains before this and so checked only the lone-grain bound).
+    scene.run(1e-3, 1e-3, |_| {}).unwrap();
     let x0 = scene.world.grains.x.clone();
     let held: Vec<bool> = scene
         .world
@@ -352,6 +356,12 @@ fn creep(mut scene: sandpile::dem::scene::Scene<D3>, duration: f64) {
         .map(|&c| c >= 2)
         .collect();
     let n0 = scene.world.grains.len();
+    let n_held = held.iter().filter(|&&h| h).count();
+    assert!(
+        2 * n_held > scene.mobile_count(),
+        "only {n_held} of {} mobile grains touch two bodies: the test would check nothing",
+        scene.mobile_count()
+    );
     let mut max_speed = 0.0f64;
     scene
         .run(duration, 10.0, |s| max_speed = max_speed.max(s.max_speed()))
@@ -370,7 +380,7 @@ fn creep(mut scene: sandpile::dem::scene::Scene<D3>, duration: f64) {
         "{} mobile grains, {} held by >= 2 contacts; largest displacement {pile:.2e} (pile), \
          {lone:.2e} (lone grains on the table, fixed grains); largest speed {max_speed:.2e}",
         scene.mobile_count(),
-        held.iter().filter(|&&h| h).count()
+        n_held
     );
     assert!(pile < 0.01, "a pile grain moved {pile}");
     assert!(max_speed < 1e-3, "max speed {max_speed}");
