@@ -37,7 +37,10 @@ use std::process::ExitCode;
 use clap::{Args, Parser, Subcommand};
 
 use super::context::{Shard, TASKS_DIR};
-use super::cost::{calibrate, throughput_or_calibrate, throughput_path, Estimate, TaskSize};
+use super::cost::{
+    calibrate, calibrate_3d, calibration_pile_3d_cached, throughput_3d_path,
+    throughput_or_calibrate, throughput_path, Estimate, TaskSize,
+};
 use super::error::{ExperimentError, Result};
 use super::manifest::{verify as verify_dir, Manifest, VerifyReport, MANIFEST_FILE};
 use super::profile::{experiments_dir, ExperimentConfig, Profile};
@@ -75,7 +78,7 @@ pub enum Command {
     /// single-process run.
     Merge(MergeArgs),
     /// Measure this machine's throughput (grain-steps per second on one core) for cost
-    /// estimates.
+    /// estimates, 2D and 3D (the 3D scene's pile is built first if not cached: ~10 min).
     Calibrate,
 }
 
@@ -278,7 +281,7 @@ fn cores(threads: Option<usize>) -> usize {
 /// no estimate).
 fn print_estimate(exp: &dyn Experiment, opts: &RunOptions) {
     let outcome = plan_experiment(exp, opts).and_then(|plan| {
-        let t = throughput_or_calibrate()?;
+        let t = throughput_or_calibrate(plan.has_3d())?;
         Ok((plan, t))
     });
     match outcome {
@@ -295,6 +298,7 @@ fn print_estimate(exp: &dyn Experiment, opts: &RunOptions) {
                         grains: 0.0,
                         steps: 0.0,
                         sleep: false,
+                        dim: 2,
                     })
                 })
                 .count();
@@ -308,7 +312,7 @@ fn print_estimate(exp: &dyn Experiment, opts: &RunOptions) {
                 } else {
                     String::new()
                 },
-                t.describe()
+                t.describe(plan.has_3d())
             );
         }
         Ok(_) => {}
@@ -363,7 +367,7 @@ pub fn plan(args: &PlanArgs, registry: &Registry) -> Result<String> {
     let cost = if plan.tasks.is_empty() {
         CostInfo::Unknown("no tasks".to_string())
     } else {
-        match throughput_or_calibrate() {
+        match throughput_or_calibrate(plan.has_3d()) {
             Ok(throughput) => CostInfo::Known {
                 throughput,
                 cores: cores(args.cores),
@@ -546,11 +550,22 @@ pub fn dispatch(cli: &Cli, registry: &Registry) -> Result<String> {
         }
         Command::Calibrate => {
             let t = calibrate()?;
+            if !calibration_pile_3d_cached() {
+                eprintln!(
+                    "3D calibration: building the shared 3D pile first (about ten minutes of \
+                     one core) ..."
+                );
+            }
+            let t3 = calibrate_3d()?;
             Ok(format!(
-                "{:.4e} grain-steps/s per core ({:.1} s of wall time); recorded in {}",
+                "2D: {:.4e} grain-steps/s per core ({:.1} s of wall time); recorded in {}\n\
+                 3D: {:.4e} grain-steps/s per core ({:.1} s of wall time); recorded in {}",
                 t.grain_steps_per_s,
                 t.wall_s,
-                throughput_path().display()
+                throughput_path().display(),
+                t3.grain_steps_per_s,
+                t3.wall_s,
+                throughput_3d_path().display()
             ))
         }
         Command::Verify(a) => Ok(verify(a)?

@@ -89,7 +89,7 @@ pub mod shard;
 pub mod table;
 
 pub use context::{RunContext, Shard, Task, TaskInput};
-pub use cost::{scene_size, Estimate, TaskSize, Throughput};
+pub use cost::{scene_size, Estimate, TaskSize, Throughput, Throughputs};
 pub use error::ExperimentError;
 pub use manifest::{verify, Manifest, VerifyReport};
 pub use profile::{experiments_dir, ExperimentConfig, Profile};

@@ -31,7 +31,7 @@
 use std::path::{Path, PathBuf};
 
 use super::context::{clear_task_caches, CacheStamp, TASKS_DIR};
-use super::cost::{duration, Estimate, TaskSize, Throughput};
+use super::cost::{duration, Estimate, TaskSize, Throughputs};
 use super::error::{ExperimentError, Result};
 use super::manifest::Manifest;
 use super::profile::Profile;
@@ -91,6 +91,13 @@ impl Plan {
     /// The tasks' sizes, in task order.
     pub fn sizes(&self) -> Vec<Option<TaskSize>> {
         self.tasks.iter().map(|t| t.size).collect()
+    }
+
+    /// Whether any task is a 3D scene (then its cost needs the 3D throughput).
+    pub fn has_3d(&self) -> bool {
+        self.tasks
+            .iter()
+            .any(|t| t.size.is_some_and(|s| s.dim == 3))
     }
 }
 
@@ -271,7 +278,7 @@ pub enum CostInfo {
     /// The throughput used and the cores to spread the work over.
     Known {
         /// The throughput.
-        throughput: Throughput,
+        throughput: Throughputs,
         /// Cores for the wall-time figure.
         cores: usize,
     },
@@ -292,7 +299,10 @@ fn header(plan: &Plan, spec: &PlanSpec, shards: &[ShardCommand], cost: &CostInfo
         CostInfo::Known { throughput, cores } => {
             let e = Estimate::of(&plan.sizes(), throughput);
             h.push(format!("estimated cost: {}", e.describe(*cores)));
-            h.push(format!("throughput: {}", throughput.describe()));
+            h.push(format!(
+                "throughput: {}",
+                throughput.describe(plan.has_3d())
+            ));
         }
         CostInfo::Unknown(why) => h.push(format!("estimated cost: unknown ({why})")),
     }
