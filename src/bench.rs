@@ -509,8 +509,9 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// The bench program's entry point: `bench` (all scenes, with LAMMPS), `bench profile STEPS` or
-/// `bench profile3d STEPS` (only our 2D or 3D flowing scene, for a profiler), or `bench
+/// The bench program's entry point: `bench` (all scenes, with LAMMPS), `bench profile STEPS`,
+/// `bench profile3d STEPS` (only our 2D or 3D flowing scene, for a profiler), `bench
+/// profile-rest DURATION` (the 2D rest scene with sleeping, from its start), or `bench
 /// fingerprint` (hashes of short runs, to check that an optimisation changed no bit).
 pub fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -553,10 +554,35 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
         return Ok(());
     }
+    if args.first().map(String::as_str) == Some("profile-rest") {
+        let duration: f64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(40.0);
+        let cfg = config_2d(80.0, 80.0);
+        let mut scene = warmed_scene_2d(&cfg, 400.0, &cache_dir())?;
+        scene.world.set_sleep(crate::dem::sleep::SleepConfig {
+            enabled: true,
+            ..Default::default()
+        });
+        let m = time_run(&mut scene, duration)?;
+        println!(
+            "profile-rest: grains={} steps={} integrated={} wall={:.3}s rate={:.3e} pairs={} \
+             builds={}",
+            m.grains,
+            m.steps,
+            m.steps_taken,
+            m.wall_s,
+            m.rate(),
+            scene.world.neighbors.len(),
+            scene.world.neighbors.builds
+        );
+        return Ok(());
+    }
     if args.first().map(String::as_str) == Some("fingerprint") {
         return fingerprint();
     }
-    Err("usage: bench [profile STEPS | profile3d STEPS | fingerprint]".into())
+    Err(
+        "usage: bench [profile STEPS | profile3d STEPS | profile-rest DURATION | fingerprint]"
+            .into(),
+    )
 }
 
 /// The sha256 of a scene's positions, velocities, spins and forces (bit patterns, slot order),

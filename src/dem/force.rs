@@ -147,41 +147,63 @@ pub fn evaluate<D: Dim>(
     let n = grains.len();
     debug_assert!(work.onset.is_empty(), "onset corrections not consumed");
     assert!(nl.start.len() == n + 1 && sleep.flag.len() == n && work.vp.len() == n);
-    for i in 0..n {
-        grains.f[i] = if grains.is_fixed(i) {
-            D::Vector::zero()
-        } else {
-            gravity * grains.m[i]
-        };
-        grains.tau[i] = D::AngVector::zero();
-        grains.n_contacts[i] = 0;
-    }
-    let sleeping = sleep.config.enabled;
-    let flag = &sleep.flag[..n];
-    let touches_awake = &mut sleep.touches_awake[..n];
-    let wake = &mut sleep.wake[..n];
-    let (x, r) = (&grains.x[..n], &grains.r[..n]);
-    let (vp, wp) = (&work.vp[..n], &work.wp[..n]);
+    // Plain slices throughout, so that the compiler keeps their pointers in registers.
+    let (x, r, m, inv_m) = (
+        &grains.x[..n],
+        &grains.r[..n],
+        &grains.m[..n],
+        &grains.inv_m[..n],
+    );
     let (f, tau, nc) = (
         &mut grains.f[..n],
         &mut grains.tau[..n],
         &mut grains.n_contacts[..n],
     );
+    for i in 0..n {
+        // Fixed: inv_m = 0 (as `Grains::is_fixed`).
+        f[i] = if inv_m[i] == 0.0 {
+            D::Vector::zero()
+        } else {
+            gravity * m[i]
+        };
+        tau[i] = D::AngVector::zero();
+        nc[i] = 0;
+    }
+    let sleeping = sleep.config.enabled;
+    let flag = &sleep.flag[..n];
+    let touches_awake = &mut sleep.touches_awake[..n];
+    let wake = &mut sleep.wake[..n];
+    let (vp, wp) = (&work.vp[..n], &work.wp[..n]);
 
+    let (row_start, all_partners, all_states) =
+        (&nl.start[..n + 1], &nl.partner[..], &mut nl.state[..]);
+    // Every partner of row i is a later slot (j > i), so while row i is evaluated nothing else
+    // touches grain i's sums: in 3D they are kept in locals (fi, taui, nci) and stored at the
+    // row's end. The additions are the same, in the same order, as adding into the arrays
+    // directly, which 2D does (measured with callgrind: the locals save 2.4% of the 3D step's
+    // instructions and cost 2D 8%, through register pressure).
+    let local = D::D == 3;
     for i in 0..n {
         let xi = x[i];
         let ri = r[i];
         let flag_i = flag[i];
-        let (start, end) = (nl.start[i] as usize, nl.start[i + 1] as usize);
-        let partners = &nl.partner[start..end];
-        let states = &mut nl.state[start..end];
+        let (vpi, wpi) = (vp[i], wp[i]);
+        let (mut fi, mut taui, mut nci) = (f[i], tau[i], nc[i]);
+        let (start, end) = (row_start[i] as usize, row_start[i + 1] as usize);
+        let partners = &all_partners[start..end];
+        let states = &mut all_states[start..end];
         for (&j, state) in partners.iter().zip(states.iter_mut()) {
             let j = j as usize;
+            debug_assert!(j > i, "partner {j} of row {i} is not a later slot");
             let flag_j = flag[j];
             if flag_i | flag_j == 0 {
                 // Both asleep (or one fixed), neither on the boundary: frozen contact.
                 if state.touching {
-                    nc[i] += 1;
+                    if local {
+                        nci += 1;
+                    } else {
+                        nc[i] += 1;
+                    }
                     nc[j] += 1;
                 }
                 continue;
@@ -200,14 +222,20 @@ pub fn evaluate<D: Dim>(
             }
             let dist = dist2.sqrt();
             let nrm = d * (1.0 / dist);
-            let v_rel = (vp[i] + D::spin_velocity(wp[i], nrm * ri))
+            let v_rel = (vpi + D::spin_velocity(wpi, nrm * ri))
                 - (vp[j] + D::spin_velocity(wp[j], nrm * (-rj)));
-            let out = contact(p, dt, nrm, rs - dist, v_rel, wp[i] + wp[j], state);
-            f[i] += out.force;
+            let out = contact(p, dt, nrm, rs - dist, v_rel, wpi + wp[j], state);
+            if local {
+                fi += out.force;
+                taui += out.n_cross_ft * ri;
+                nci += 1;
+            } else {
+                f[i] += out.force;
+                tau[i] += out.n_cross_ft * ri;
+                nc[i] += 1;
+            }
             f[j] -= out.force;
-            tau[i] += out.n_cross_ft * ri;
             tau[j] += out.n_cross_ft * rj;
-            nc[i] += 1;
             nc[j] += 1;
             if sleeping && (flag_i ^ flag_j) & AWAKE != 0 {
                 sleep_touch(touches_awake, wake, flag_i, flag_j, i, j, was_touching);
@@ -222,33 +250,38 @@ pub fn evaluate<D: Dim>(
                 work.onset.push(j as u32);
             }
         }
+        if local {
+            f[i] = fi;
+            tau[i] = taui;
+            nc[i] = nci;
+        }
     }
 
     for (w, wall) in walls.iter().enumerate() {
-        let states = &mut wall_state[w];
+        let states = &mut wall_state[w][..n];
         for i in 0..n {
-            if grains.is_fixed(i) {
-                continue;
+            if inv_m[i] == 0.0 {
+                continue; // fixed
             }
             let state = &mut states[i];
-            if sleep.flag[i] == 0 {
+            if flag[i] == 0 {
                 // A plain sleeper: frozen contact, as for grain pairs.
                 if state.touching {
-                    grains.n_contacts[i] += 1;
+                    nc[i] += 1;
                 }
                 continue;
             }
-            let Some(overlap) = wall.overlap(grains.x[i], grains.r[i]) else {
+            let Some(overlap) = wall.overlap(x[i], r[i]) else {
                 state.touching = false;
                 continue;
             };
             let nrm = -wall.normal;
-            let ri = grains.r[i];
-            let v_rel = work.vp[i] + D::spin_velocity(work.wp[i], nrm * ri);
-            let out = contact(p, dt, nrm, overlap, v_rel, work.wp[i], state);
-            grains.f[i] += out.force;
-            grains.tau[i] += out.n_cross_ft * ri;
-            grains.n_contacts[i] += 1;
+            let ri = r[i];
+            let v_rel = vp[i] + D::spin_velocity(wp[i], nrm * ri);
+            let out = contact(p, dt, nrm, overlap, v_rel, wp[i], state);
+            f[i] += out.force;
+            tau[i] += out.n_cross_ft * ri;
+            nc[i] += 1;
             if let Some(o) = out.onset {
                 work.dj[i] += o.dj;
                 work.dl[i] += o.dl * ri;
