@@ -229,13 +229,20 @@ pub fn tangential_force_3d(
     let mut s = transport_psi(*psi, n, 0.5 * spin_sum.dot(n) * dt);
     s += v_t * dt;
     let bound = p.mu * f_n_abs;
-    let spring = p.k_t * s.norm();
-    if spring > bound {
-        s = if bound > 0.0 {
-            s * (bound / spring)
-        } else {
-            Vec3::default()
-        };
+    let b2 = bound * bound;
+    // The two caps compare a length with the bound; where the squares show the length is
+    // surely within it ([`surely_below`]) the square root is not taken: the outcome, and every
+    // bit, are those of the comparison itself.
+    let s2 = s.norm2();
+    if !surely_below((p.k_t * p.k_t) * s2, b2) {
+        let spring = p.k_t * s2.sqrt();
+        if spring > bound {
+            s = if bound > 0.0 {
+                s * (bound / spring)
+            } else {
+                Vec3::default()
+            };
+        }
     }
     // dt = 0 evaluates without advancing (the integrator's refresh after a load): the stored
     // record is left as it is, so that a loaded state continues from the saved bits.
@@ -243,12 +250,26 @@ pub fn tangential_force_3d(
         *psi = s;
     }
     let trial = s * (-p.k_t) - v_t * p.eta_t;
-    let mag = trial.norm();
+    let t2 = trial.norm2();
+    if surely_below(t2, b2) {
+        return trial;
+    }
+    let mag = t2.sqrt();
     if mag <= bound {
         trial
     } else {
         trial * (bound / mag)
     }
+}
+
+/// Whether `a2 < b2` by a margin that makes `sqrt(a2)` (or `k sqrt(x2)` with `a2 = (k k) x2`),
+/// rounded, certainly below `sqrt(b2)` (`b2 = bound * bound`, rounded): true only if both are
+/// normal, finite and `a2 < (1 - 1e-12) b2`. Each side carries at most a few roundings (relative
+/// 2^-53 each), far inside the margin, so then `k * sqrt(x2) <= bound` exactly as computed;
+/// false says nothing (the caller compares the lengths themselves).
+#[inline(always)]
+fn surely_below(a2: f64, b2: f64) -> bool {
+    a2 > 1e-280 && b2 < 1e280 && a2 < b2 * (1.0 - 1e-12)
 }
 
 /// The exact head-on collision under eq. 1 with the no-attraction cutoff, for reduced mass

@@ -354,54 +354,87 @@ pub fn update<D: Dim>(
     let freezing = cfg.freeze.enabled;
     let n = grains.len();
     let mut changed = false;
-    for i in 0..n {
-        if !sleep.asleep[i] {
-            continue;
-        }
-        if freezing && sleep.frozen[i] {
-            continue;
-        }
-        let mut wake = sleep.wake[i];
-        if !wake && sleep.flag[i] & BOUNDARY != 0 {
-            let fw = cfg.wake_force * grains.m[i];
-            let tw = fw * grains.r[i];
-            wake = grains.f[i].norm2() > fw * fw || grains.tau[i].norm2() > tw * tw;
-        }
-        if wake {
-            sleep.asleep[i] = false;
-            sleep.still[i] = 0.0;
-            // Resume from rest: no force until the next evaluation sees all its contacts.
-            grains.f[i] = D::Vector::zero();
-            grains.tau[i] = D::AngVector::zero();
-            grains.v[i] = D::Vector::zero();
-            grains.w[i] = D::AngVector::zero();
-            sleep.woken += 1;
-            changed = true;
+    // Plain slices throughout (the compiler otherwise reloads every Vec's pointer and length
+    // per grain); the same tests and assignments in the same order as indexing the Vecs.
+    {
+        let (asleep, still, frozen, wake_s, flag) = (
+            &mut sleep.asleep[..n],
+            &mut sleep.still[..n],
+            &sleep.frozen[..n],
+            &sleep.wake[..n],
+            &sleep.flag[..n],
+        );
+        let (m, r) = (&grains.m[..n], &grains.r[..n]);
+        let (f, tau, v, w) = (
+            &mut grains.f[..n],
+            &mut grains.tau[..n],
+            &mut grains.v[..n],
+            &mut grains.w[..n],
+        );
+        for i in 0..n {
+            if !asleep[i] {
+                continue;
+            }
+            if freezing && frozen[i] {
+                continue;
+            }
+            let mut wake = wake_s[i];
+            if !wake && flag[i] & BOUNDARY != 0 {
+                let fw = cfg.wake_force * m[i];
+                let tw = fw * r[i];
+                wake = f[i].norm2() > fw * fw || tau[i].norm2() > tw * tw;
+            }
+            if wake {
+                asleep[i] = false;
+                still[i] = 0.0;
+                // Resume from rest: no force until the next evaluation sees all its contacts.
+                f[i] = D::Vector::zero();
+                tau[i] = D::AngVector::zero();
+                v[i] = D::Vector::zero();
+                w[i] = D::AngVector::zero();
+                sleep.woken += 1;
+                changed = true;
+            }
         }
     }
     let s2 = cfg.speed * cfg.speed;
-    for &i in &sleep.moving {
-        let i = i as usize;
-        let (m, r) = (grains.m[i], grains.r[i]);
-        let fs = cfg.force * m;
-        let still = grains.v[i].norm2() < s2
-            && grains.w[i].norm2() * (r * r) < s2
-            && grains.f[i].norm2() < fs * fs
-            && grains.tau[i].norm2() < fs * fs * (r * r);
-        if !still {
-            sleep.still[i] = 0.0;
-            continue;
-        }
-        sleep.still[i] += dt;
-        if sleep.still[i] >= cfg.time {
-            sleep.asleep[i] = true;
-            sleep.frozen[i] = false;
-            grains.v[i] = D::Vector::zero();
-            grains.w[i] = D::AngVector::zero();
-            vp[i] = D::Vector::zero();
-            wp[i] = D::AngVector::zero();
-            sleep.slept += 1;
-            changed = true;
+    {
+        let (asleep, still, frozen) = (
+            &mut sleep.asleep[..n],
+            &mut sleep.still[..n],
+            &mut sleep.frozen[..n],
+        );
+        let (m, r) = (&grains.m[..n], &grains.r[..n]);
+        let (f, tau, v, w) = (
+            &grains.f[..n],
+            &grains.tau[..n],
+            &mut grains.v[..n],
+            &mut grains.w[..n],
+        );
+        let (vp, wp) = (&mut vp[..n], &mut wp[..n]);
+        for &i in &sleep.moving {
+            let i = i as usize;
+            let (m, r) = (m[i], r[i]);
+            let fs = cfg.force * m;
+            let is_still = v[i].norm2() < s2
+                && w[i].norm2() * (r * r) < s2
+                && f[i].norm2() < fs * fs
+                && tau[i].norm2() < fs * fs * (r * r);
+            if !is_still {
+                still[i] = 0.0;
+                continue;
+            }
+            still[i] += dt;
+            if still[i] >= cfg.time {
+                asleep[i] = true;
+                frozen[i] = false;
+                v[i] = D::Vector::zero();
+                w[i] = D::AngVector::zero();
+                vp[i] = D::Vector::zero();
+                wp[i] = D::AngVector::zero();
+                sleep.slept += 1;
+                changed = true;
+            }
         }
     }
     if freezing {
@@ -410,18 +443,29 @@ pub fn update<D: Dim>(
             changed |= freeze_check(sleep, grains, vp, wp, every as f64 * dt);
         }
     }
-    for i in 0..n {
-        sleep.flag[i] = if grains.is_fixed(i) {
-            0
-        } else if !sleep.asleep[i] {
-            AWAKE
-        } else if sleep.touches_awake[i] && !(freezing && sleep.frozen[i]) {
-            BOUNDARY
-        } else {
-            0
-        };
-        sleep.touches_awake[i] = false;
-        sleep.wake[i] = false;
+    {
+        let (flag, asleep, touches_awake, wake, frozen) = (
+            &mut sleep.flag[..n],
+            &sleep.asleep[..n],
+            &mut sleep.touches_awake[..n],
+            &mut sleep.wake[..n],
+            &sleep.frozen[..n],
+        );
+        let inv_m = &grains.inv_m[..n];
+        for i in 0..n {
+            // Fixed: inv_m = 0 (as `Grains::is_fixed`).
+            flag[i] = if inv_m[i] == 0.0 {
+                0
+            } else if !asleep[i] {
+                AWAKE
+            } else if touches_awake[i] && !(freezing && frozen[i]) {
+                BOUNDARY
+            } else {
+                0
+            };
+            touches_awake[i] = false;
+            wake[i] = false;
+        }
     }
     if changed {
         sleep.rebuild_moving();
