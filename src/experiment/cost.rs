@@ -30,7 +30,7 @@
 //!   grains to sleep do less work than their size says (slow feeding: much less), so with them the
 //!   estimate is an upper bound, and says so. (Every 3D experiment sleeps and freezes: measured at
 //!   w = 30, T = 2, such a run costs 1.15 s of one core per time unit, 1.05e7 grain-steps per CPU
-//!   second, about 1.7x faster than the sleep-off calibration, and slower feeding saves more.)
+//!   second, 1.7x to 2x faster than the sleep-off calibration, and slower feeding saves more.)
 //!
 //! Timings on a shared machine are noisy: the throughput is that of one core while the
 //! calibration ran, so an estimate is good to a factor of about 1.5, not better.
