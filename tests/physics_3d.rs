@@ -313,7 +313,9 @@ fn settled_pile_does_not_creep_500() {
 
 /// [`settled_pile_does_not_creep`] on the paper's table, w = 30, for 500 time units: the prepared
 /// pile every 3D experiment starts from (`pile3d::Pile3dRun`, cached in `$SANDPILE_STATE_DIR`;
-/// settling it costs about ten minutes of one core if it is not there), sleeping off.
+/// settling it costs about ten minutes of one core if it is not there), sleeping off. Measured
+/// 2026-12-17 (26 CPU minutes): 2170 mobile grains, 2129 held; largest displacement of a held
+/// grain 8.0e-7 d, of a lone grain on the table 0.148 d; largest speed 7.75e-4.
 #[test]
 #[ignore]
 fn settled_paper_pile_does_not_creep_500() {
