@@ -253,6 +253,25 @@ pub fn block_stat(
     Ok(mean_sem(&vals))
 }
 
+/// A block function for [`block_stat`]: the mean of column `c` over samples `a..b`.
+pub fn block_mean(
+    c: &'static str,
+) -> impl Fn(&Table, usize, usize) -> Result<Option<f64>, ExperimentError> {
+    move |t: &Table, a: usize, b: usize| {
+        let v = &t.values(c)?[a..b];
+        Ok(Some(v.iter().sum::<f64>() / v.len() as f64))
+    }
+}
+
+/// Column `c` summed over all samples of all `tables` (in order).
+pub fn column_sum(tables: &[&Table], c: &str) -> Result<f64, ExperimentError> {
+    let mut s = 0.0;
+    for t in tables {
+        s += t.values(c)?.iter().sum::<f64>();
+    }
+    Ok(s)
+}
+
 /// Sorts shaded intervals (stably) by the position of their label in `order`, so that each label
 /// gets the same shading colour in every plot (colours go by first appearance); labels not in
 /// `order` go last.

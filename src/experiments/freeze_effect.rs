@@ -22,7 +22,7 @@
 //!
 //! Composition only: the physics is in [`crate::dem`], the statistics in [`crate::analysis`].
 
-use super::common::{block_stat, FittedSpectrum, Pair};
+use super::common::{block_mean, block_stat, column_sum, FittedSpectrum, Pair};
 use super::pile3d::Pile3dRun;
 use crate::experiment::{
     plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table, Task,
@@ -75,16 +75,6 @@ const VARIANTS: [(&str, bool, bool); 3] = [
 
 /// The comparisons made: (changed variant, reference variant) indices into [`VARIANTS`].
 const CONTRASTS: [(usize, usize); 2] = [(1, 0), (2, 1)];
-
-/// Mean of column `c` over samples `a..b`.
-fn mean_of(
-    c: &'static str,
-) -> impl Fn(&Table, usize, usize) -> Result<Option<f64>, ExperimentError> {
-    move |t: &Table, a: usize, b: usize| {
-        let v = &t.values(c)?[a..b];
-        Ok(Some(v.iter().sum::<f64>() / v.len() as f64))
-    }
-}
 
 /// Mean of |p| = sqrt(p_1^2 + p_2^2) over samples `a..b`.
 fn mean_p(t: &Table, a: usize, b: usize) -> Result<Option<f64>, ExperimentError> {
@@ -204,8 +194,8 @@ impl Experiment for FreezeEffect {
                 Ok(Some(w.iter().sum::<f64>() / g.iter().sum::<f64>().max(1.0)))
             };
             values.push(vec![
-                block_stat(ts, nb, mean_of("z_top"))?,
-                block_stat(ts, nb, mean_of("n_table"))?,
+                block_stat(ts, nb, block_mean("z_top"))?,
+                block_stat(ts, nb, block_mean("n_table"))?,
                 block_stat(ts, nb, mean_slope)?,
                 block_stat(ts, nb, mean_p)?,
                 (fs.fit.alpha, fs.fit.alpha_stderr),
@@ -331,16 +321,9 @@ impl Experiment for FreezeEffect {
         ctx.write_table("observables.csv", &obs)?;
 
         // Cost: awake grains summed over the samples (deterministic), wall (this invocation).
-        let awake_sum = |ts: &[&Table]| -> Result<f64, ExperimentError> {
-            let mut s = 0.0;
-            for t in ts {
-                s += t.values("n_awake")?.iter().sum::<f64>();
-            }
-            Ok(s)
-        };
         let work: Vec<f64> = by_variant
             .iter()
-            .map(|ts| awake_sum(ts))
+            .map(|ts| column_sum(ts, "n_awake"))
             .collect::<Result<_, _>>()?;
         summary.push_str(
             "\nCost (sampled period only): work = awake grains summed over the samples; wall = \

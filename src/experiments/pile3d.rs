@@ -187,17 +187,12 @@ impl Pile3dRun {
         let mut table = Table::new();
         let mut all = columns();
         all.extend_from_slice(extra);
-        if let Some(r) = rows.first() {
-            if r.len() != all.len() {
-                return Err(ExperimentError::wrap(
-                    "3D pile run",
-                    format!(
-                        "{} extra columns named, {} sampled",
-                        extra.len(),
-                        r.len() + extra.len() - all.len()
-                    ),
-                ));
-            }
+        if let Some(r) = rows.first().filter(|r| r.len() != all.len()) {
+            let sampled = r.len() - (all.len() - extra.len());
+            return Err(ExperimentError::wrap(
+                "3D pile run",
+                format!("{} extra columns named, {sampled} sampled", extra.len()),
+            ));
         }
         for (k, (name, unit)) in all.into_iter().enumerate() {
             table = table.with(name, unit, rows.iter().map(|r| r[k]).collect());

@@ -25,7 +25,7 @@
 //!
 //! Composition only: the physics is in [`crate::dem`], the statistics in [`crate::analysis`].
 
-use super::common::{block_stat, mean_sem, FittedSpectrum, Pair, PileRun};
+use super::common::{block_mean, block_stat, column_sum, mean_sem, FittedSpectrum, Pair, PileRun};
 use crate::analysis::{avalanche_runs, classify_active_window, fluctuation, Mode};
 use crate::dem::config::FeedPoint;
 use crate::experiment::{
@@ -186,14 +186,7 @@ const MODES: [&str; 2] = ["off", "on"];
 /// The work ratio off / on of paired series: mobile grains summed over the samples of the
 /// sleep-off runs over awake grains summed over those of the sleep-on runs.
 fn work_ratio(off: &[&Table], on: &[&Table]) -> Result<f64, ExperimentError> {
-    let sum = |ts: &[&Table], c: &str| -> Result<f64, ExperimentError> {
-        let mut s = 0.0;
-        for t in ts {
-            s += t.values(c)?.iter().sum::<f64>();
-        }
-        Ok(s)
-    };
-    Ok(sum(off, "n_moving")? / sum(on, "n_moving")?.max(1.0))
+    Ok(column_sum(off, "n_moving")? / column_sum(on, "n_moving")?.max(1.0))
 }
 
 impl Experiment for SleepEffect {
@@ -377,12 +370,6 @@ impl Experiment for SleepEffect {
                     .collect();
                 Ok((!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64))
             };
-            let mean_of = |c: &'static str| {
-                move |t: &Table, a: usize, b: usize| -> Result<Option<f64>, ExperimentError> {
-                    let v = &t.values(c)?[a..b];
-                    Ok(Some(v.iter().sum::<f64>() / v.len() as f64))
-                }
-            };
             let tag = format!("w = {}, T = {}", st.width, st.feed_interval);
             rows.push((
                 format!("slope angle (mean of both flanks), {tag}"),
@@ -397,8 +384,8 @@ impl Experiment for SleepEffect {
                     format!("mean {c}, {tag}"),
                     "1".into(),
                     Pair {
-                        off: block_stat(&by_block[1][0], nb, mean_of(c))?,
-                        on: block_stat(&by_block[1][1], nb, mean_of(c))?,
+                        off: block_stat(&by_block[1][0], nb, block_mean(c))?,
+                        on: block_stat(&by_block[1][1], nb, block_mean(c))?,
                     },
                 ));
             }
