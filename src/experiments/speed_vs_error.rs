@@ -2,8 +2,9 @@
 //! accepts) to k = 200, with sleeping off and on, and what each choice costs in wall time and
 //! changes in (a) the restitution e of head-on collisions against the exact solution of the
 //! contact ODE, (b) a fed pile's slope angle and mean N_l, N_r against the finest run, (c) the
-//! alpha of Fig. 4's x_top spectrum against the finest run (only where the profile has a
-//! `[<profile>.spectrum]` table: the paper profile; it does not fit the quick one). t_c is the
+//! alpha of Fig. 4's x_top spectrum against the finest run of its own sweep (where the profile
+//! has a `[<profile>.spectrum]` table; its `steps_per_collision` and `with_sleep` may choose a
+//! shorter sweep than (b)'s, since every point of it is a Fig. 4 run). t_c is the
 //! shortest collision time (two free 0.8 d grains) of the dimension's parameter set; the engine's
 //! default is k = 50 ([`STEPS_PER_COLLISION`]). Sleeping thresholds are the engine's defaults,
 //! plus, at the default dt, every threshold (speed, force, wake force) scaled by each of the
@@ -12,7 +13,7 @@
 //! Tasks (one list): per k the collisions (2D and 3D sets, immovable and free partner, d = 0.8
 //! and 1, several touching phases within a step); per (k, sleep setting, replica) a pile run
 //! sampling N_l, N_r and the slope angles of both flanks ([`slope_angles`]); per (k, sleep
-//! setting, replica) a Fig. 4 run (x_top). Replica r uses the same seed at every k and sleep
+//! setting, replica) of part (c)'s sweep a Fig. 4 run (x_top). Replica r uses the same seed at every k and sleep
 //! setting (common random numbers: the same grain sizes, initial lattice and feed sequence), so
 //! differences between settings are not blurred by different initial piles.
 //!
@@ -118,6 +119,29 @@ struct Spectrum {
     sample_dt: f64,
     /// Fit window [f_lo, f_hi] [1/sqrt(d/g)].
     fit: [f64; 2],
+    /// Part (c)'s own sweep, dt = t_c / k (at least two values, each >= 5, strictly
+    /// increasing; the largest is its reference). Default: the sweep's `steps_per_collision`.
+    /// Unit: 1.
+    #[serde(default)]
+    steps_per_collision: Option<Vec<f64>>,
+    /// Whether part (c) runs each k with sleeping on too, and the `sleep_factors` at the default
+    /// k, as part (b) does. Default true. With false, sleeping off only (`sleep_effect` compares
+    /// this alpha with and without sleeping at the default dt).
+    #[serde(default = "default_true")]
+    with_sleep: bool,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+impl Spectrum {
+    /// Part (c)'s k values.
+    fn ks<'a>(&'a self, p: &'a Params) -> &'a [f64] {
+        self.steps_per_collision
+            .as_deref()
+            .unwrap_or(&p.steps_per_collision)
+    }
 }
 
 /// The wall-time probe.
@@ -350,24 +374,31 @@ fn check(p: &Params) -> Result<(), ExperimentError> {
         )))
     };
     let k_min = 1.0 / MAX_DT_FRACTION;
-    if p.steps_per_collision.len() < 2 {
-        return bad(
-            "steps_per_collision",
-            format!("{:?}", p.steps_per_collision),
-            "at least two values (the largest is the reference)",
-        );
-    }
-    for &k in &p.steps_per_collision {
-        if !(k.is_finite() && k >= k_min) {
-            return bad("steps_per_collision", k.to_string(), "numbers >= 5");
+    let check_ks = |field: &str, ks: &[f64]| {
+        if ks.len() < 2 {
+            return bad(
+                field,
+                format!("{ks:?}"),
+                "at least two values (the largest is the reference)",
+            );
         }
-    }
-    if !crate::experiments::common::increasing(&p.steps_per_collision) {
-        return bad(
-            "steps_per_collision",
-            format!("{:?}", p.steps_per_collision),
-            "strictly increasing",
-        );
+        for &k in ks {
+            if !(k.is_finite() && k >= k_min) {
+                return bad(field, k.to_string(), "numbers >= 5");
+            }
+        }
+        if !crate::experiments::common::increasing(ks) {
+            return bad(field, format!("{ks:?}"), "strictly increasing");
+        }
+        Ok(())
+    };
+    check_ks("steps_per_collision", &p.steps_per_collision)?;
+    if let Some(ks) = p
+        .spectrum
+        .as_ref()
+        .and_then(|c| c.steps_per_collision.as_deref())
+    {
+        check_ks("spectrum.steps_per_collision", ks)?;
     }
     if p.onset_phases.is_empty() || p.onset_phases.iter().any(|&f| !(0.0..1.0).contains(&f)) {
         return bad(
@@ -414,21 +445,30 @@ fn check(p: &Params) -> Result<(), ExperimentError> {
     Ok(())
 }
 
-/// The (k, sleep) settings of a scene: every k with sleeping off and on, then the sleep factors
-/// at the default k.
-fn settings(p: &Params) -> Vec<Setting> {
+/// The (k, sleep) settings of a scene: every k of `ks` with sleeping off and (if `with_sleep`)
+/// on, then (if `with_sleep`) the sleep `factors` at the default k.
+fn settings_of(ks: &[f64], with_sleep: bool, factors: &[f64]) -> Vec<Setting> {
     let mut v = Vec::new();
-    for &k in &p.steps_per_collision {
-        for sleep in [Sleep::Off, Sleep::On(1.0)] {
-            v.push(Setting { k, sleep });
+    for &k in ks {
+        v.push(Setting {
+            k,
+            sleep: Sleep::Off,
+        });
+        if with_sleep {
+            v.push(Setting {
+                k,
+                sleep: Sleep::On(1.0),
+            });
         }
     }
-    for &f in &p.sleep_factors {
-        if f != 1.0 {
-            v.push(Setting {
-                k: STEPS_PER_COLLISION,
-                sleep: Sleep::On(f),
-            });
+    if with_sleep {
+        for &f in factors {
+            if f != 1.0 {
+                v.push(Setting {
+                    k: STEPS_PER_COLLISION,
+                    sleep: Sleep::On(f),
+                });
+            }
         }
     }
     v
@@ -483,7 +523,11 @@ impl Experiment for SpeedVsError {
         check(&p)?;
         let ks = &p.steps_per_collision;
         let k_ref = ks[ks.len() - 1];
-        let settings = settings(&p);
+        let settings = settings_of(ks, true, &p.sleep_factors);
+        // Part (c)'s sweep (empty without a spectrum table).
+        let spec_settings = p.spectrum.as_ref().map_or_else(Vec::new, |c| {
+            settings_of(c.ks(&p), c.with_sleep, &p.sleep_factors)
+        });
         let s = &p.pile;
         let pile_cfg = |set: Setting| {
             scene_config(
@@ -530,7 +574,7 @@ impl Experiment for SpeedVsError {
             }
         }
         if let Some(c) = &p.spectrum {
-            for &set in &settings {
+            for &set in &spec_settings {
                 let base = spec_cfg(c, set)?;
                 let size = crate::experiment::scene_size(&base)
                     .map_err(|e| ExperimentError::wrap("task size", e))?;
@@ -575,7 +619,7 @@ impl Experiment for SpeedVsError {
         let pile_wall = probe_wall(&pile_probe, &p.probe)?;
         let spec_wall = match &p.spectrum {
             Some(c) => {
-                let cfgs: Vec<SceneConfig> = settings
+                let cfgs: Vec<SceneConfig> = spec_settings
                     .iter()
                     .map(|&set| spec_cfg(c, set).map(|cf| seeded(cf, "spectrum")))
                     .collect::<Result<_, _>>()?;
@@ -590,7 +634,8 @@ impl Experiment for SpeedVsError {
                 .map(|i| pile_wall[i])
                 .unwrap_or(f64::NAN)
         };
-        let mut timing = Table::new()
+        // Part (b)'s settings; part (c)'s wall times are in alpha.csv (its sweep may differ).
+        let timing = Table::new()
             .with("k", "1", settings.iter().map(|x| x.k).collect())
             .with(
                 "sleep",
@@ -598,9 +643,6 @@ impl Experiment for SpeedVsError {
                 settings.iter().map(|x| x.sleep.code()).collect(),
             )
             .with("pile_wall_per_1000", "s", pile_wall.clone());
-        if let Some(w) = &spec_wall {
-            timing = timing.with("spectrum_wall_per_1000", "s", w.clone());
-        }
         ctx.write_table("timing.csv", &timing)?;
 
         let mut doc = ResultDoc::new();
@@ -886,11 +928,19 @@ impl Experiment for SpeedVsError {
         ctx.write_svg("sleep_effect.svg", svg)?;
 
         // (c) Fig. 4's alpha.
-        let mut alpha_ok: Option<Vec<bool>> = None;
+        // alpha_ok: per (c) setting, whether its alpha agrees with (c)'s finest run.
+        let mut alpha_ok: Vec<(Setting, bool)> = Vec::new();
+        let mut alpha_lines: Vec<String> = Vec::new();
         if let (Some(c), Some(sw)) = (&p.spectrum, &spec_wall) {
             let creps = c.replicas as usize;
+            let cks = c.ks(&p);
+            let c_ref = cks[cks.len() - 1];
+            let c_ref_i = spec_settings
+                .iter()
+                .position(|x| x.k == c_ref && x.sleep == Sleep::Off)
+                .unwrap_or(0);
             let mut fits = Vec::new();
-            for i in 0..settings.len() {
+            for i in 0..spec_settings.len() {
                 let series: Vec<Vec<f64>> = spec_tables[i * creps..(i + 1) * creps]
                     .iter()
                     .map(|t| t.values("x_top").map(<[f64]>::to_vec))
@@ -898,13 +948,13 @@ impl Experiment for SpeedVsError {
                 let fs = FittedSpectrum::of(&series, c.sample_dt, c.fit)?;
                 fits.push((fs.fit.alpha, fs.fit.alpha_stderr));
             }
-            let d: Vec<(f64, f64)> = fits.iter().map(|&f| diff(f, fits[ref_i])).collect();
+            let d: Vec<(f64, f64)> = fits.iter().map(|&f| diff(f, fits[c_ref_i])).collect();
             let t = Table::new()
-                .with("k", "1", settings.iter().map(|x| x.k).collect())
+                .with("k", "1", spec_settings.iter().map(|x| x.k).collect())
                 .with(
                     "sleep",
                     "factor (0: off)",
-                    settings.iter().map(|x| x.sleep.code()).collect(),
+                    spec_settings.iter().map(|x| x.sleep.code()).collect(),
                 )
                 .with("spectrum_wall_per_1000", "s", sw.clone())
                 .with("alpha", "1", fits.iter().map(|f| f.0).collect())
@@ -912,13 +962,69 @@ impl Experiment for SpeedVsError {
                 .with("alpha_diff", "1", d.iter().map(|x| x.0).collect())
                 .with("alpha_diff_err", "1", d.iter().map(|x| x.1).collect());
             ctx.write_table("alpha.csv", &t)?;
-            for (set, (f, dd)) in settings.iter().zip(fits.iter().zip(&d)) {
+            for (set, (f, dd)) in spec_settings.iter().zip(fits.iter().zip(&d)) {
                 doc.number(format!("alpha_{}", set.label()), f.0);
                 doc.number(format!("alpha_diff_{}", set.label()), dd.0);
             }
+            let c_def = STEPS_PER_COLLISION;
+            if let Some(i) = spec_settings
+                .iter()
+                .position(|x| x.k == c_def && x.sleep == Sleep::Off)
+            {
+                if i != c_ref_i {
+                    doc.compare(
+                        Comparison::info(
+                            format!(
+                                "alpha of x_top (Fig. 4 setting, w = {}): t_c/{c_def} minus \
+                                 t_c/{c_ref}, sleeping off",
+                                c.width
+                            ),
+                            "1",
+                            d[i].0,
+                        )
+                        .with_err(d[i].1)
+                        .with_note(format!(
+                            "alpha {:.3} +- {:.3} at the default dt, {:.3} +- {:.3} at the finest; \
+                             {} replicas of {} time units, fit {:?}",
+                            fits[i].0,
+                            fits[i].1,
+                            fits[c_ref_i].0,
+                            fits[c_ref_i].1,
+                            c.replicas,
+                            c.duration,
+                            c.fit
+                        )),
+                    );
+                }
+            }
+            alpha_ok = spec_settings
+                .iter()
+                .zip(&d)
+                .map(|(&set, x)| (set, x.0.abs() <= 2.0 * x.1))
+                .collect();
+            alpha_lines.push(format!(
+                "(c) Fig. 4 setting (w = {}, T = {}, {} replicas of {} time units, fit {:?}); \
+                 reference t_c/{c_ref} without sleeping; wall time per 1000 time units of that \
+                 scene on one core:",
+                c.width, c.feed_interval, c.replicas, c.duration, c.fit
+            ));
+            for (i, set) in spec_settings.iter().enumerate() {
+                alpha_lines.push(format!(
+                    "t_c/{} sleep {}: {:.1} s; alpha {:.3} +- {:.3}, minus the finest run \
+                     {:+.3} +- {:.3}: {}",
+                    set.k,
+                    set.sleep.label(),
+                    sw[i],
+                    fits[i].0,
+                    fits[i].1,
+                    d[i].0,
+                    d[i].1,
+                    if alpha_ok[i].1 { "agrees" } else { "differs" }
+                ));
+            }
             let grp = |sleep: Sleep, label: &str| {
-                let idx: Vec<usize> = (0..settings.len())
-                    .filter(|&i| settings[i].sleep == sleep)
+                let idx: Vec<usize> = (0..spec_settings.len())
+                    .filter(|&i| spec_settings[i].sleep == sleep)
                     .collect();
                 plot::Group {
                     label: label.into(),
@@ -934,10 +1040,14 @@ impl Experiment for SpeedVsError {
                 ),
                 x: plot::Axis::log("wall time per 1000 time units, one core [s]"),
                 y: plot::Axis::linear("alpha difference"),
-                groups: vec![
-                    grp(Sleep::Off, "sleep off"),
-                    grp(Sleep::On(1.0), "sleep on"),
-                ],
+                groups: if c.with_sleep {
+                    vec![
+                        grp(Sleep::Off, "sleep off"),
+                        grp(Sleep::On(1.0), "sleep on"),
+                    ]
+                } else {
+                    vec![grp(Sleep::Off, "sleep off")]
+                },
                 connect: true,
                 h_lines: vec![plot::HLine {
                     y: 0.0,
@@ -946,16 +1056,18 @@ impl Experiment for SpeedVsError {
                 ..Default::default()
             })?;
             ctx.write_svg("alpha.svg", svg)?;
-            alpha_ok = Some(d.iter().map(|x| x.0.abs() <= 2.0 * x.1).collect());
         }
 
-        // Which settings agree with the finest run: every (b) difference (and (c)) within two
-        // combined standard errors.
+        // Which settings agree with the finest run: every (b) difference (and (c)'s, where (c)
+        // ran that setting) within two combined standard errors.
         let agrees: Vec<bool> = (0..settings.len())
             .map(|i| {
                 (0..3)
                     .all(|q| dref[i][q].is_some_and(|(dv, de)| i == ref_i || dv.abs() <= 2.0 * de))
-                    && alpha_ok.as_ref().is_none_or(|v| v[i])
+                    && alpha_ok
+                        .iter()
+                        .find(|(set, _)| *set == settings[i])
+                        .is_none_or(|(_, ok)| *ok)
             })
             .collect();
         let coarsest_ok = settings
@@ -1093,16 +1205,22 @@ impl Experiment for SpeedVsError {
                 pm(dsleep[i][2], 1)
             ));
         }
+        lines.extend(alpha_lines);
         doc.summary = lines.join("\n");
-        doc.notes.push(format!(
-            "Part (c), the alpha of Fig. 4's spectrum, {}.",
-            if p.spectrum.is_some() {
-                "is in alpha.csv and alpha.svg"
-            } else {
-                "is not in this profile (Fig. 4's quick setting at every dt takes hours: it is in \
-                 the paper profile)"
-            }
-        ));
+        doc.notes.push(match &p.spectrum {
+            Some(c) => format!(
+                "Part (c), the alpha of Fig. 4's spectrum, is in alpha.csv and alpha.svg; its \
+                 sweep is k = {:?}{}; a (b) setting outside it is judged on (b) alone.",
+                c.ks(&p),
+                if c.with_sleep {
+                    ", with sleeping off and on"
+                } else {
+                    ", sleeping off only (sleep_effect compares this alpha with and without \
+                     sleeping at the default dt)"
+                }
+            ),
+            None => "Part (c), the alpha of Fig. 4's spectrum, is not in this profile.".into(),
+        });
         doc.notes.push(
             "Wall times come from a probe in the reduction (timing.csv), not from the tasks, and \
              vary with the machine's load; the errors and the numbers do not."
@@ -1125,6 +1243,31 @@ mod tests {
             crate::dem::integrate::default_dt(&p, D_MIN)
         );
         assert!(dt_of(&p, 5.0) <= MAX_DT_FRACTION * shortest_collision_time(&p, D_MIN));
+    }
+
+    #[test]
+    fn a_sweep_without_sleep_has_only_the_off_settings() {
+        let ks = [5.0, 50.0, 100.0];
+        let off = settings_of(&ks, false, &[0.3, 3.0]);
+        assert_eq!(off.len(), 3);
+        assert!(off.iter().all(|x| x.sleep == Sleep::Off));
+        let all = settings_of(&ks, true, &[0.3, 1.0, 3.0]);
+        // off and on per k, then the factors other than 1 at the default k.
+        assert_eq!(all.len(), 2 * 3 + 2);
+        assert_eq!(
+            all[1],
+            Setting {
+                k: 5.0,
+                sleep: Sleep::On(1.0)
+            }
+        );
+        assert_eq!(
+            all[7],
+            Setting {
+                k: STEPS_PER_COLLISION,
+                sleep: Sleep::On(3.0)
+            }
+        );
     }
 
     #[test]
