@@ -258,7 +258,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if !w.sleep.moving.is_empty() {
             last_awake_t = w.t;
         }
-        if s % per_sample == 0 && !feed_t.is_nan() {
+        if s.is_multiple_of(per_sample) && !feed_t.is_nan() {
             let ts = w.t - feed_t;
             let k = (ts / 0.1).round() as u64;
             let sl = &w.sleep;
@@ -335,7 +335,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             ] {
                 *a += b;
             }
-            let print = detail && !still_reported && (k <= 30 || k % 10 == 0);
+            let print = detail && !still_reported && (k <= 30 || k.is_multiple_of(10));
             if print {
                 if !printed_header {
                     println!(
@@ -453,11 +453,10 @@ fn where_awake(
     }
     let fmt = |c: [usize; 2]| format!("{}({} mov)", c[0] + c[1], c[1]);
     let mut all_depth = [0usize; 4];
-    for i in 0..g.len() {
+    for (i, &d) in depth.iter().enumerate().take(g.len()) {
         if g.is_fixed(i) {
             continue;
         }
-        let d = depth[i];
         all_depth[if !d.is_finite() {
             3
         } else if d < 1.5 {
@@ -491,6 +490,7 @@ fn where_awake(
     );
 }
 
+#[allow(clippy::too_many_arguments)]
 fn summary(
     scene: &sandpile::dem::scene::Scene<sandpile::dem::D2>,
     feed_t: f64,
