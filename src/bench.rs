@@ -455,9 +455,9 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
         });
     }
     // 2D rest: w = 80 fed at T = 80, sleeping on, 4 feed periods from a pile settled after 400
-    // time units of feeding at T = 80. Time-to-solution: LAMMPS's speed measured on the same grains
-    // over a shorter run (its cost per particle-step does not depend on motion), scaled to the
-    // same work.
+    // time units of feeding at T = 80, after one untimed period. Time-to-solution: LAMMPS's speed
+    // measured on the same grains over a shorter run (its cost per particle-step does not depend
+    // on motion), scaled to the same work.
     {
         let cfg = config_2d(80.0, 80.0);
         let base = warmed_scene_2d(&cfg, 400.0, &cache_dir())?;
@@ -467,6 +467,11 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
             enabled: true,
             ..Default::default()
         });
+        // A restored state has no contact counts and no sleepers: its first feed sees no pile
+        // (the grain is released H above the table, not above the pile) and every grain starts
+        // awake, which made the first timed period about half as long as the others
+        // (`examples/rest_awake.rs`). One period untimed first, so that the timed ones are alike.
+        time_run(&mut scene, 80.0)?;
         let ours = time_run(&mut scene, duration)?;
         let steps = ((20.0 * k) / base.world.dt).round() as u64;
         let (lt, n0, n1) = run_lammps_2d(&base, steps, &dir.join("rest"))?;
@@ -476,7 +481,7 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
             ours,
             lammps_rate,
             lammps_wall: lt,
-            note: "w=80, T=80, sleep on, 320 time units; ratio = LAMMPS time / our time for the same run",
+            note: "w=80, T=80, sleep on, 320 time units after 80 untimed; ratio = LAMMPS time / our time for the same run",
         });
     }
     // 3D flow: w = 30 fed at T = 2 (the 3D figures' pile) after 20 time units of feeding from
