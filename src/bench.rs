@@ -471,7 +471,7 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
         // (the grain is released H above the table, not above the pile) and every grain starts
         // awake, which made the first timed period about half as long as the others
         // (`examples/rest_awake.rs`). One period untimed first, so that the timed ones are alike.
-        time_run(&mut scene, 80.0)?;
+        time_run(&mut scene, cfg.feed_interval)?;
         let ours = time_run(&mut scene, duration)?;
         let steps = ((20.0 * k) / base.world.dt).round() as u64;
         let (lt, n0, n1) = run_lammps_2d(&base, steps, &dir.join("rest"))?;

@@ -339,11 +339,7 @@ mod tests {
             "",
             vec![1.0, 2.0, 3.0, 4.0],
         );
-        let (m, e) = block_stat(&[&t], 2, |t, a, b| {
-            let v = &t.values("x")?[a..b];
-            Ok(Some(v.iter().sum::<f64>() / v.len() as f64))
-        })
-        .unwrap();
+        let (m, e) = block_stat(&[&t], 2, block_mean("x")).unwrap();
         assert!(
             (m - 2.5).abs() < 1e-12 && (e - 1.0).abs() < 1e-12,
             "{m} {e}"

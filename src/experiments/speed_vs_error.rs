@@ -13,9 +13,9 @@
 //! Tasks (one list): per k the collisions (2D and 3D sets, immovable and free partner, d = 0.8
 //! and 1, several touching phases within a step); per (k, sleep setting, replica) a pile run
 //! sampling N_l, N_r and the slope angles of both flanks ([`slope_angles`]); per (k, sleep
-//! setting, replica) of part (c)'s sweep a Fig. 4 run (x_top). Replica r uses the same seed at every k and sleep
-//! setting (common random numbers: the same grain sizes, initial lattice and feed sequence), so
-//! differences between settings are not blurred by different initial piles.
+//! setting, replica) of part (c)'s sweep a Fig. 4 run (x_top). Replica r uses the same seed at
+//! every k and sleep setting (common random numbers: the same grain sizes, initial lattice and
+//! feed sequence), so differences between settings are not blurred by different initial piles.
 //!
 //! Reduction: per setting and replica, the time average of the pile observables; across the
 //! replicas their mean and standard error, and the difference from the finest run (largest k,
