@@ -514,6 +514,144 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
+/// `state` with its mobile grains reordered by the cell of edge `cell` [d] they lie in (cells
+/// ordered by height, then y, then x; the sort is stable), the fixed grains left in their slots:
+/// the layout a cell sort would give, to measure what memory locality is worth (`bench
+/// locality`). The same grains, ids, contacts and sleep records; only the slot order changes (so
+/// the summation order, and the bits of a run, change too).
+pub fn cell_sorted<D: Dim>(state: &SceneState<D>, cell: f64) -> SceneState<D> {
+    let mut s = state.clone();
+    let slots: Vec<usize> = (0..s.grains.len())
+        .filter(|&k| !s.grains[k].fixed)
+        .collect();
+    let mut mobile: Vec<_> = slots.iter().map(|&k| s.grains[k].clone()).collect();
+    mobile.sort_by_key(|g| {
+        (0..D::D)
+            .rev()
+            .map(|k| (D::get(g.x, k) / cell).floor() as i64)
+            .collect::<Vec<_>>()
+    });
+    for (&slot, g) in slots.iter().zip(mobile) {
+        s.grains[slot] = g;
+    }
+    s
+}
+
+/// Times `duration` [sqrt(d/g)] from state `a` and from state `b`, `repeats` times each in the
+/// order a b, b a, a b, ... (so that a drift of the machine's load hits both alike), and prints
+/// each rate and the ratio of the summed wall times (a over b: above 1, b is faster).
+fn time_pair<D: TableDim>(
+    name: &str,
+    a: (&str, &SceneState<D>),
+    b: (&str, &SceneState<D>),
+    duration: f64,
+    repeats: usize,
+    prepare: impl Fn(&mut Scene<D>) -> Result<(), DemError>,
+) -> Result<f64, DemError> {
+    let mut wall = [0.0f64; 2];
+    for r in 0..repeats {
+        let order = if r % 2 == 0 { [0, 1] } else { [1, 0] };
+        for which in order {
+            let (label, st) = if which == 0 { a } else { b };
+            let mut scene = st.restore();
+            prepare(&mut scene)?;
+            let m = time_run(&mut scene, duration)?;
+            wall[which] += m.wall_s;
+            println!(
+                "{name} {label}: wall={:.3}s integrated={} of {} steps rate={:.3e}",
+                m.wall_s,
+                m.steps_taken,
+                m.steps,
+                m.rate()
+            );
+        }
+    }
+    let ratio = wall[0] / wall[1].max(1e-9);
+    println!(
+        "{name}: {} {:.2}s, {} {:.2}s summed over {repeats}: {} / {} = {ratio:.3}",
+        a.0, wall[0], b.0, wall[1], a.0, b.0
+    );
+    Ok(ratio)
+}
+
+/// `bench locality [REPEATS]`: the flowing scenes (2D w = 80 at T = 2 for 10 time units, 3D
+/// w = 30 at T = 2 for 2, sleeping off) from the bench's cached states as they are (slots in
+/// feeding order) and with the mobile grains sorted by unit cell ([`cell_sorted`]), alternated:
+/// what sorting grains by cell would buy (issue 7's "grains sorted by cell").
+fn locality(repeats: usize) -> Result<(), Box<dyn std::error::Error>> {
+    let none = |_: &mut Scene<D2>| Ok(());
+    let cfg = config_2d(80.0, 2.0);
+    let base = warmed_scene_2d(&cfg, 100.0, &cache_dir())?;
+    let a = SceneState::capture(&base, &cfg);
+    let b = cell_sorted(&a, 1.0);
+    let r2 = time_pair(
+        "2d_flow",
+        ("fed-order", &a),
+        ("cell-sorted", &b),
+        10.0,
+        repeats,
+        none,
+    )?;
+    let cfg = config_3d(30.0, 2.0)?;
+    let base = warmed_scene::<D3>(&cfg, 20.0, &cache_dir())?;
+    let a = SceneState::capture(&base, &cfg);
+    let b = cell_sorted(&a, 1.0);
+    let none3 = |_: &mut Scene<D3>| Ok(());
+    let r3 = time_pair(
+        "3d_flow",
+        ("fed-order", &a),
+        ("cell-sorted", &b),
+        2.0,
+        repeats,
+        none3,
+    )?;
+    println!("locality: 2d_flow={r2:.3} 3d_flow={r3:.3} (wall fed-order / cell-sorted)");
+    Ok(())
+}
+
+/// `bench rest-variants TIME WAKE_FORCE [REPEATS]`: the 2d_rest scene (one untimed feed period,
+/// then 320 time units, as in the bench) with the default sleep thresholds and with `sleep.time`
+/// = TIME [sqrt(d/g)] and `sleep.wake_force` = WAKE_FORCE [m g], alternated: what a change of the
+/// criterion would buy in time-to-solution (a physics choice, to be checked by `make
+/// sleep-effect` before it becomes a default).
+fn rest_variants(
+    time: f64,
+    wake_force: f64,
+    repeats: usize,
+) -> Result<(), Box<dyn std::error::Error>> {
+    use crate::dem::sleep::SleepConfig;
+    let default = SleepConfig {
+        enabled: true,
+        ..Default::default()
+    };
+    let variant = SleepConfig {
+        time,
+        wake_force,
+        ..default
+    };
+    variant.validate().map_err(|e| e.to_string())?;
+    let cfg = config_2d(80.0, 80.0);
+    let base = warmed_scene_2d(&cfg, 400.0, &cache_dir())?;
+    let st = SceneState::capture(&base, &cfg);
+    let mut a = st.clone();
+    a.config.sleep = default;
+    let mut b = st;
+    b.config.sleep = variant;
+    let period = cfg.feed_interval;
+    let untimed = |scene: &mut Scene<D2>| time_run(scene, period).map(|_| ());
+    let label = format!("time={time},wake_force={wake_force}");
+    let r = time_pair(
+        "2d_rest",
+        ("default", &a),
+        (&label, &b),
+        320.0,
+        repeats,
+        untimed,
+    )?;
+    println!("rest-variants: default / {label} = {r:.3} (time-to-solution)");
+    Ok(())
+}
+
 /// The bench program's entry point: `bench` (all scenes, with LAMMPS), `bench profile STEPS`,
 /// `bench profile3d STEPS` (only our 2D or 3D flowing scene, for a profiler), `bench
 /// profile-rest DURATION` (the 2D rest scene with sleeping, from its start), or `bench
@@ -584,8 +722,21 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
     if args.first().map(String::as_str) == Some("fingerprint") {
         return fingerprint();
     }
+    if args.first().map(String::as_str) == Some("locality") {
+        let repeats: usize = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(3);
+        return locality(repeats);
+    }
+    if args.first().map(String::as_str) == Some("rest-variants") {
+        let num = |k: usize, name: &str| -> Result<f64, Box<dyn std::error::Error>> {
+            let text = args.get(k).ok_or(format!("rest-variants needs {name}"))?;
+            Ok(text.parse().map_err(|e| format!("{name} {text:?}: {e}"))?)
+        };
+        let repeats: usize = args.get(3).map(|s| s.parse()).transpose()?.unwrap_or(2);
+        return rest_variants(num(1, "TIME")?, num(2, "WAKE_FORCE")?, repeats);
+    }
     Err(
-        "usage: bench [profile STEPS | profile3d STEPS | profile-rest DURATION | fingerprint]"
+        "usage: bench [profile STEPS | profile3d STEPS | profile-rest DURATION | fingerprint | \
+         locality [REPEATS] | rest-variants TIME WAKE_FORCE [REPEATS]]"
             .into(),
     )
 }
