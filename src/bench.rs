@@ -514,39 +514,17 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
     Ok(())
 }
 
-/// `state` with its mobile grains reordered by the cell of edge `cell` [d] they lie in (cells
-/// ordered by height, then y, then x; the sort is stable), the fixed grains left in their slots:
-/// the layout a cell sort would give, to measure what memory locality is worth (`bench
-/// locality`). The same grains, ids, contacts and sleep records; only the slot order changes (so
-/// the summation order, and the bits of a run, change too).
-pub fn cell_sorted<D: Dim>(state: &SceneState<D>, cell: f64) -> SceneState<D> {
-    let mut s = state.clone();
-    let slots: Vec<usize> = (0..s.grains.len())
-        .filter(|&k| !s.grains[k].fixed)
-        .collect();
-    let mut mobile: Vec<_> = slots.iter().map(|&k| s.grains[k].clone()).collect();
-    mobile.sort_by_key(|g| {
-        (0..D::D)
-            .rev()
-            .map(|k| (D::get(g.x, k) / cell).floor() as i64)
-            .collect::<Vec<_>>()
-    });
-    for (&slot, g) in slots.iter().zip(mobile) {
-        s.grains[slot] = g;
-    }
-    s
-}
-
 /// Times `duration` [sqrt(d/g)] from state `a` and from state `b`, `repeats` times each in the
 /// order a b, b a, a b, ... (so that a drift of the machine's load hits both alike), and prints
-/// each rate and the ratio of the summed wall times (a over b: above 1, b is faster).
+/// each rate and the ratio of the summed wall times (a over b: above 1, b is faster). `prepare`
+/// runs, untimed, on each restored scene before its timed run (with 0 for a, 1 for b).
 fn time_pair<D: TableDim>(
     name: &str,
     a: (&str, &SceneState<D>),
     b: (&str, &SceneState<D>),
     duration: f64,
     repeats: usize,
-    prepare: impl Fn(&mut Scene<D>) -> Result<(), DemError>,
+    prepare: impl Fn(&mut Scene<D>, usize) -> Result<(), DemError>,
 ) -> Result<f64, DemError> {
     let mut wall = [0.0f64; 2];
     for r in 0..repeats {
@@ -554,7 +532,7 @@ fn time_pair<D: TableDim>(
         for which in order {
             let (label, st) = if which == 0 { a } else { b };
             let mut scene = st.restore();
-            prepare(&mut scene)?;
+            prepare(&mut scene, which)?;
             let m = time_run(&mut scene, duration)?;
             wall[which] += m.wall_s;
             println!(
@@ -575,39 +553,61 @@ fn time_pair<D: TableDim>(
 }
 
 /// `bench locality [REPEATS]`: the flowing scenes (2D w = 80 at T = 2 for 10 time units, 3D
-/// w = 30 at T = 2 for 2, sleeping off) from the bench's cached states as they are (slots in
-/// feeding order) and with the mobile grains sorted by unit cell ([`cell_sorted`]), alternated:
-/// what sorting grains by cell would buy (issue 7's "grains sorted by cell").
+/// w = 30 at T = 2 for 2, sleeping off) from the bench's cached states, with the grains left in
+/// feeding order and with them reordered by cell every [`SORT_EVERY`] steps
+/// ([`crate::dem::World::sort_by_cell`], the config's `sort_steps`), alternated: what sorting
+/// grains by cell buys, its own cost included (issue 7's "grains sorted by cell").
 fn locality(repeats: usize) -> Result<(), Box<dyn std::error::Error>> {
-    let none = |_: &mut Scene<D2>| Ok(());
     let cfg = config_2d(80.0, 2.0);
     let base = warmed_scene_2d(&cfg, 100.0, &cache_dir())?;
     let a = SceneState::capture(&base, &cfg);
-    let b = cell_sorted(&a, 1.0);
+    let once = |s: &mut Scene<D2>, which: usize| {
+        if which == 1 {
+            s.world.sort_by_cell();
+        }
+        Ok(())
+    };
+    let r2_once = time_pair(
+        "2d_flow",
+        ("fed-order", &a),
+        ("sorted-once", &a),
+        10.0,
+        repeats,
+        once,
+    )?;
+    let mut b = a.clone();
+    b.config.sort_steps = SORT_EVERY;
+    let label = format!("sorted-every-{SORT_EVERY}");
     let r2 = time_pair(
         "2d_flow",
         ("fed-order", &a),
-        ("cell-sorted", &b),
+        (&label, &b),
         10.0,
         repeats,
-        none,
+        |_, _| Ok(()),
     )?;
     let cfg = config_3d(30.0, 2.0)?;
     let base = warmed_scene::<D3>(&cfg, 20.0, &cache_dir())?;
     let a = SceneState::capture(&base, &cfg);
-    let b = cell_sorted(&a, 1.0);
-    let none3 = |_: &mut Scene<D3>| Ok(());
+    let mut b = a.clone();
+    b.config.sort_steps = SORT_EVERY;
     let r3 = time_pair(
         "3d_flow",
         ("fed-order", &a),
-        ("cell-sorted", &b),
+        (&label, &b),
         2.0,
         repeats,
-        none3,
+        |_, _| Ok(()),
     )?;
-    println!("locality: 2d_flow={r2:.3} 3d_flow={r3:.3} (wall fed-order / cell-sorted)");
+    println!(
+        "locality: 2d_flow={r2:.3} 3d_flow={r3:.3} (wall fed-order / {label}); 2d_flow sorted \
+         once at the start: {r2_once:.3}"
+    );
     Ok(())
 }
+
+/// Steps between two cell sorts in `bench locality` (LAMMPS's `atom_modify sort` default).
+const SORT_EVERY: u64 = 1000;
 
 /// `bench rest-variants TIME WAKE_FORCE [REPEATS]`: the 2d_rest scene (one untimed feed period,
 /// then 320 time units, as in the bench) with the default sleep thresholds and with `sleep.time`
@@ -638,7 +638,7 @@ fn rest_variants(
     let mut b = st;
     b.config.sleep = variant;
     let period = cfg.feed_interval;
-    let untimed = |scene: &mut Scene<D2>| time_run(scene, period).map(|_| ());
+    let untimed = |scene: &mut Scene<D2>, _: usize| time_run(scene, period).map(|_| ());
     let label = format!("time={time},wake_force={wake_force}");
     let r = time_pair(
         "2d_rest",

@@ -109,6 +109,7 @@ pub fn prepared_scene<D: TableDim>(
     let mut scene = state.restore();
     scene.feeder = Scene::<D>::feeder_from(cfg, scene.world.t);
     scene.world.set_sleep(cfg.sleep);
+    scene.world.sort_every = cfg.sort_steps;
     Ok(scene)
 }
 

@@ -202,3 +202,14 @@ fn exact_state_resumes_bit_identically_3d() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// 2D with the grains reordered by cell every 700 steps (`sort_steps`; a piece is ~4900 steps,
+/// so sorts fall inside pieces and the saved slot order is a sorted one): resumed at 7 points,
+/// every resumed run ends with the same bytes.
+#[test]
+fn exact_state_resumes_bit_identically_with_cell_sort() {
+    let dir = temp_dir("exactsort");
+    let c = cfg("width = 10\nduration = 1\nseed = 9\nfeed_interval = 0.3\nsort_steps = 700\n");
+    let a = resume_everywhere::<D2>(&c, &dir, 8.0, 1.0, false);
+    assert_eq!(a.world.sort_every, 700);
+}

@@ -129,6 +129,11 @@ pub struct SceneConfig {
     /// Checkpoints do not change the data (the resumed run is bit-identical).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub checkpoint_every: Option<f64>,
+    /// Steps between two reorderings of the grain arrays by cell ([`crate::dem::World::sort_by_cell`]:
+    /// memory order for the pair loop; changes the order of the force sums, so the last bits of a
+    /// run) [steps]. Default 0: never (the grains stay in feeding order).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub sort_steps: u64,
     /// Skip the check dt <= t_c / 5 (only for testing the run-time guards: such a dt does not
     /// resolve collisions, and the run is stopped by a guard with exit code 3). Default false.
     #[serde(default, skip_serializing_if = "is_false")]
@@ -137,6 +142,10 @@ pub struct SceneConfig {
 
 fn is_false(b: &bool) -> bool {
     !*b
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// Most samples a run may take (`duration / sample_dt`): 1e8 (the series are held in memory).

@@ -37,6 +37,11 @@ pub struct Grains<D: Dim> {
     next_id: u32,
 }
 
+/// `v[k] = old v[order[k]]` for every k (`order` a permutation of `v`'s indices).
+pub fn permute_vec<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+    *v = order.iter().map(|&k| v[k]).collect();
+}
+
 /// One grain as saved in a state file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(bound = "")]
@@ -104,6 +109,23 @@ impl<D: Dim> Grains<D> {
         self.n_contacts.push(0);
         self.next_id = self.next_id.max(id + 1);
         self.x.len() - 1
+    }
+
+    /// Reorders the slots: the grain in slot `order[k]` moves to slot k (`order` is a permutation
+    /// of `0..len`). Ids, and so contact histories keyed by id, go with their grains.
+    pub fn permute(&mut self, order: &[usize]) {
+        debug_assert_eq!(order.len(), self.len());
+        permute_vec(&mut self.x, order);
+        permute_vec(&mut self.v, order);
+        permute_vec(&mut self.w, order);
+        permute_vec(&mut self.r, order);
+        permute_vec(&mut self.m, order);
+        permute_vec(&mut self.inv_m, order);
+        permute_vec(&mut self.inv_i, order);
+        permute_vec(&mut self.id, order);
+        permute_vec(&mut self.f, order);
+        permute_vec(&mut self.tau, order);
+        permute_vec(&mut self.n_contacts, order);
     }
 
     /// Keeps the grains for which `keep[i]` is true, in their order. Returns the map from old slot

@@ -159,10 +159,17 @@ pub struct World<D: Dim> {
     pub skipped: u64,
     /// Who sleeps ([`crate::dem::sleep`]); also the list of grains the integrator moves.
     pub sleep: SleepState,
+    /// Steps between two reorderings of the mobile grains by cell ([`World::sort_by_cell`]),
+    /// done before the step whose count `steps` is a positive multiple of it; 0: never (default;
+    /// the config's `sort_steps`).
+    pub sort_every: u64,
     forces_valid: bool,
     /// The first guard violation found (see the module doc).
     trip: Option<(f64, String)>,
 }
+
+/// Edge of the cells by which [`World::sort_by_cell`] orders the grains [d]: one diameter.
+pub const SORT_CELL: f64 = 1.0;
 
 /// Default neighbour-list skin [d].
 pub const DEFAULT_SKIN: f64 = 0.3;
@@ -183,6 +190,7 @@ impl<D: Dim> World<D> {
             steps: 0,
             skipped: 0,
             sleep: SleepState::default(),
+            sort_every: 0,
             forces_valid: false,
             trip: None,
         }
@@ -333,6 +341,49 @@ impl<D: Dim> World<D> {
         self.forces_valid = true;
     }
 
+    /// Reorders the mobile grains' slots by the cell of edge [`SORT_CELL`] their centres lie in
+    /// (cells by height, then y, then x; grains of one cell keep their order), leaving the fixed
+    /// grains in their slots, and rebuilds the neighbour list (contact histories follow the
+    /// grains' ids). Grains that touch then sit in nearby slots, so the pair loop reads memory
+    /// in order (LAMMPS's `atom_modify sort`). A pure relabelling: every grain keeps its state,
+    /// forces and contacts; only the order of the force sums, and so their last bits, changes.
+    pub fn sort_by_cell(&mut self) {
+        let g = &self.grains;
+        let n = g.len();
+        let cell = |i: usize| -> [i64; 3] {
+            let mut c = [0i64; 3];
+            for (k, slot) in c.iter_mut().take(D::D).enumerate() {
+                // Height first, x last.
+                *slot = (D::get(g.x[i], D::D - 1 - k) / SORT_CELL).floor() as i64;
+            }
+            c
+        };
+        let mobile: Vec<usize> = (0..n).filter(|&i| !g.is_fixed(i)).collect();
+        let mut sorted = mobile.clone();
+        sorted.sort_by_cached_key(|&i| cell(i));
+        if sorted == mobile {
+            return;
+        }
+        let mut order: Vec<usize> = (0..n).collect();
+        for (&slot, &from) in mobile.iter().zip(&sorted) {
+            order[slot] = from;
+        }
+        self.grains.permute(&order);
+        self.sleep.permute(&order);
+        for states in &mut self.wall_state {
+            crate::dem::grain::permute_vec(states, &order);
+        }
+        let w = &mut self.work;
+        for v in [&mut w.vp, &mut w.dj] {
+            crate::dem::grain::permute_vec(v, &order);
+        }
+        for v in [&mut w.wp, &mut w.dl] {
+            crate::dem::grain::permute_vec(v, &order);
+        }
+        debug_assert!(w.onset.is_empty());
+        self.neighbors.build(&self.grains);
+    }
+
     /// Rebuilds the neighbour list now (carrying every contact history). The force sums do not
     /// depend on when the list was built (only touching pairs contribute, in slot order), so this
     /// changes no result; it makes the list the same as a resumed run's.
@@ -394,6 +445,9 @@ impl<D: Dim> World<D> {
     pub fn step(&mut self) {
         if !self.forces_valid {
             self.refresh_forces();
+        }
+        if self.sort_every > 0 && self.steps > 0 && self.steps.is_multiple_of(self.sort_every) {
+            self.sort_by_cell();
         }
         let dt = self.dt;
         let h = 0.5 * dt;

@@ -470,6 +470,8 @@ pub fn build_scene<D: TableDim>(cfg: &SceneConfig) -> Result<Scene<D>, DemError>
     // The pile settles without sleeping (so it does not depend on the sleep settings, which are
     // not part of its cache key); sleeping starts with the run.
     scene.world.set_sleep(cfg.sleep);
+    // Likewise the reordering (the pile is the same whatever `sort_steps` says).
+    scene.world.sort_every = cfg.sort_steps;
     Ok(scene)
 }
 

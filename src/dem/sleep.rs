@@ -283,6 +283,21 @@ impl SleepState {
         self.wake.truncate(n);
     }
 
+    /// Reorders the per-grain states with the grains ([`crate::dem::grain::Grains::permute`]:
+    /// slot k takes the state of slot `order[k]`) and recomputes the lists of moving and fixed
+    /// grains.
+    pub fn permute(&mut self, order: &[usize]) {
+        use crate::dem::grain::permute_vec;
+        permute_vec(&mut self.flag, order);
+        permute_vec(&mut self.asleep, order);
+        permute_vec(&mut self.still, order);
+        permute_vec(&mut self.frozen, order);
+        permute_vec(&mut self.buried, order);
+        permute_vec(&mut self.touches_awake, order);
+        permute_vec(&mut self.wake, order);
+        self.rebuild_moving();
+    }
+
     /// Recomputes the lists of moving and of fixed grains from the flags.
     pub fn rebuild_moving(&mut self) {
         self.moving.clear();

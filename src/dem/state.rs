@@ -400,6 +400,7 @@ impl<D: Dim> SceneState<D> {
         world.set_wall_contacts(&self.wall_contacts);
         world.set_sleep(cfg.sleep);
         world.set_sleep_records(&self.sleep);
+        world.sort_every = cfg.sort_steps;
         if let Some(d) = &self.dynamics {
             let g = &mut world.grains;
             g.f.copy_from_slice(&d.f);

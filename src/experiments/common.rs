@@ -57,6 +57,7 @@ impl PileRun {
             },
             checkpoint_every: None,
             unchecked_dt: false,
+            sort_steps: 0,
         };
         cfg.validate()
             .map_err(|e| ExperimentError::wrap("scene config", e))?;

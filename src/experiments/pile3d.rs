@@ -96,6 +96,7 @@ impl Pile3dRun {
             ke_bin_width: 0.0,
             checkpoint_every: None,
             unchecked_dt: false,
+            sort_steps: 0,
             sleep: SleepConfig {
                 enabled: self.sleep,
                 freeze: FreezeConfig {
