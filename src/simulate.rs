@@ -27,8 +27,12 @@
 //! the field that differs; `checkpoint_every` itself may change between attempts. When the run
 //! completes, its outputs are written (atomically) and `DIR/checkpoint/` is removed.
 //!
-//! `sandpile run` does not checkpoint inside its tasks: it resumes at task granularity (each
-//! finished task is cached in `tasks/`).
+//! `sandpile run` caches each finished task in `tasks/`, and the 2D pile tasks
+//! ([`crate::experiments::common::PileRun`], the spectrum runs of `speed_vs_error`) also
+//! checkpoint inside, in their task's resume directory
+//! ([`crate::experiment::TaskInput::resume_dir`]), so a killed run loses at most one checkpoint
+//! interval of each task in flight. The 3D pile tasks and `sleep_effect`'s runs (their own step
+//! loops) resume at task granularity only.
 
 use crate::dem::config::SceneConfig;
 use crate::dem::dim::{Dim, D2, D3};

@@ -6,6 +6,7 @@ mod common;
 
 use std::collections::BTreeSet;
 use std::fs;
+use std::sync::atomic::Ordering;
 
 use common::*;
 use sandpile::experiment::atomic::{sha256_file, TEMP_MARKER};
@@ -231,6 +232,59 @@ fn failed_task_keeps_finished_caches_and_resume_recomputes_only_missing() {
     let m = run_experiment_with(&fresh, &fresh_opts).unwrap();
     assert_eq!(fresh.calls(), 6);
     assert_eq!(m.content_fingerprint(), reference.content_fingerprint());
+    fs::remove_dir_all(&root).unwrap();
+}
+
+/// A task's resume directory (`tasks/<key>.resume/`): left by a failed task for its next
+/// attempt, which finds what it wrote there; removed once a task is cached, and by `--fresh`.
+#[test]
+fn task_resume_dirs_survive_a_failure_and_go_once_cached() {
+    let (root, exps) = setup("resume-dirs");
+    let opts = options(&root, &exps, "demo_walk", 2);
+    let tasks = opts.out_dir.join("tasks");
+    let resume_dirs = || -> Vec<String> {
+        let mut v: Vec<String> = fs::read_dir(&tasks)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".resume"))
+            .collect();
+        v.sort();
+        v
+    };
+    let mut failing = DemoWalk::new("demo_walk");
+    failing.resume_marker = true;
+    failing.fail_index = Some(3);
+    run_experiment_with(&failing, &opts).unwrap_err();
+    assert_eq!(
+        resume_dirs(),
+        ["T=4__rep=0.resume"],
+        "only the failed task's is left"
+    );
+    assert_eq!(failing.markers_found.load(Ordering::SeqCst), 0);
+
+    let mut resumed = DemoWalk::new("demo_walk");
+    resumed.resume_marker = true;
+    let m = run_experiment_with(&resumed, &opts).unwrap();
+    assert_eq!(resumed.calls(), 1);
+    assert_eq!(
+        resumed.markers_found.load(Ordering::SeqCst),
+        1,
+        "the retry found its marker"
+    );
+    assert!(resume_dirs().is_empty(), "{:?}", resume_dirs());
+    assert!(verify(&opts.out_dir).unwrap().ok);
+    assert!(!m.files.iter().any(|f| f.path.contains(".resume")));
+
+    // A leftover directory (a kill between caching and removing) goes on the next run, and
+    // --fresh removes any.
+    fs::create_dir_all(tasks.join("T=1__rep=0.resume")).unwrap();
+    run_experiment_with(&DemoWalk::new("demo_walk"), &opts).unwrap();
+    assert!(resume_dirs().is_empty());
+    fs::create_dir_all(tasks.join("T=9__rep=0.resume")).unwrap();
+    let mut fresh = opts.clone();
+    fresh.fresh = true;
+    run_experiment_with(&DemoWalk::new("demo_walk"), &fresh).unwrap();
+    assert!(resume_dirs().is_empty());
     fs::remove_dir_all(&root).unwrap();
 }
 

@@ -29,6 +29,14 @@
 //! the experiment with nothing written. A task may declare its size ([`Task::sized`]) for cost
 //! estimates.
 //!
+//! A long task can also resume from inside: [`TaskInput::resume_dir`] names a directory
+//! (`tasks/<sanitised key>.resume/`, not created by the runner) where the task may keep a
+//! checkpoint of its own, such as [`crate::simulate::run_checkpointed`]'s. The runner removes it
+//! once the task's table is cached; a killed or failed task leaves it, so the next attempt
+//! continues from its last checkpoint instead of from the start. A task that uses it must give the
+//! same table, bit for bit, whether or not it resumed. [`clear_task_caches`] removes these
+//! directories with the caches.
+//!
 //! Caches are only reused for the same computation: `tasks/cache-stamp.json` records the
 //! experiment, profile, config hash (of the profile table), package version and the
 //! experiment's `cache_version()`. If any differs, the cached tasks are deleted before running.
@@ -126,7 +134,19 @@ pub struct TaskInput<'a, D = ()> {
     pub seed: u64,
     /// The task's data.
     pub data: &'a D,
+    /// A directory for the task's own checkpoints (module doc): `tasks/<sanitised key>.resume`.
+    /// It may not exist; the task creates it if it wants it, and the runner removes it once the
+    /// task's table is cached.
+    pub resume_dir: &'a Path,
 }
+
+/// The resume directory of the task whose cache file is `cache` (module doc).
+pub fn task_resume_dir(cache: &Path) -> PathBuf {
+    cache.with_extension(RESUME_EXTENSION)
+}
+
+/// The extension of a task's resume directory (module doc).
+const RESUME_EXTENSION: &str = "resume";
 
 /// The file name (without directory) of a task's cache: see the module documentation.
 pub fn task_file_name(key: &str) -> String {
@@ -810,9 +830,17 @@ where
     F: Fn(&TaskInput<'_, D>) -> std::result::Result<Table, E>,
     E: Into<BoxError>,
 {
+    let resume_dir = task_resume_dir(path);
     if cached {
         match Table::read_csv(path) {
-            Ok(t) => return Ok((t, true)),
+            Ok(t) => {
+                // Left over if the run was killed between caching the table and removing it.
+                if resume_dir.exists() {
+                    std::fs::remove_dir_all(&resume_dir)
+                        .map_err(|e| ExperimentError::io(&resume_dir, e))?;
+                }
+                return Ok((t, true));
+            }
             Err(e) => eprintln!(
                 "[{experiment}] recomputing task `{}`: cache unreadable: {e}",
                 task.key
@@ -826,6 +854,7 @@ where
         replica: task.replica,
         seed: derive_seed(experiment, &task.point, task.replica),
         data: &task.data,
+        resume_dir: &resume_dir,
     };
     let failed = |source: BoxError| ExperimentError::TaskFailed {
         key: task.key.clone(),
@@ -844,10 +873,15 @@ where
         }
     };
     table.write_csv(path).map_err(|e| failed(Box::new(e)))?;
+    if resume_dir.exists() {
+        std::fs::remove_dir_all(&resume_dir)
+            .map_err(|e| failed(Box::new(ExperimentError::io(&resume_dir, e))))?;
+    }
     Ok((table, false))
 }
 
-/// Deletes every cached task (`tasks/*.csv`) and the cache stamp; returns how many tasks.
+/// Deletes every cached task (`tasks/*.csv`), every task's resume directory (`tasks/*.resume/`)
+/// and the cache stamp; returns how many tasks.
 pub fn clear_task_caches(out_dir: &Path) -> Result<usize> {
     let dir = out_dir.join(TASKS_DIR);
     if !dir.is_dir() {
@@ -860,6 +894,8 @@ pub fn clear_task_caches(out_dir: &Path) -> Result<usize> {
         if p.is_file() && p.extension().is_some_and(|x| x == "csv") {
             std::fs::remove_file(&p).map_err(|e| ExperimentError::io(&p, e))?;
             removed += 1;
+        } else if p.is_dir() && p.extension().is_some_and(|x| x == RESUME_EXTENSION) {
+            std::fs::remove_dir_all(&p).map_err(|e| ExperimentError::io(&p, e))?;
         }
     }
     let stamp = out_dir.join(CACHE_STAMP_FILE);

@@ -4,9 +4,11 @@
 
 use crate::analysis::{self, fit_power_law, log_bin, FitWindow, SpectrumPlan};
 use crate::dem::config::{FeedPoint, PileConfig, Release, SceneConfig};
+use crate::dem::D2;
 use crate::experiment::{plot, scene_size, ExperimentError, Table, TaskSize};
-use crate::simulate::{pile_cache_dir, run_2d, RunOutput};
+use crate::simulate::{pile_cache_dir, run_checkpointed, RunOutput};
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// The settings of one 2D pile run, as experiments' profiles give them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -65,15 +67,23 @@ impl PileRun {
     }
 
     /// Runs the pile with `seed` and returns its observables (`t, x_top, y_top, k_l, k_r, n_l,
-    /// n_r, n_grains`), the raw data a task caches.
-    pub fn observables(&self, seed: u64) -> Result<Table, ExperimentError> {
-        Ok(self.run(seed)?.series)
+    /// n_r, n_grains`), the raw data a task caches. Checkpoints in `resume` ([`PileRun::run`]).
+    pub fn observables(&self, seed: u64, resume: &Path) -> Result<Table, ExperimentError> {
+        Ok(self.run(seed, resume)?.series)
     }
 
-    /// Runs the pile with `seed`: series, summary and final grains.
-    pub fn run(&self, seed: u64) -> Result<RunOutput<crate::dem::D2>, ExperimentError> {
-        let cfg = self.config(seed)?;
-        run_2d(&cfg, &pile_cache_dir()).map_err(|e| ExperimentError::wrap("pile run", e))
+    /// Runs the pile with `seed`: series, summary and final grains. The run checkpoints into
+    /// `resume` (a task's [`crate::experiment::TaskInput::resume_dir`]) every
+    /// [`task_checkpoint_every`] and resumes from a checkpoint it finds there, so a killed task
+    /// continues where it was; the data are the same as an uninterrupted run's, bit for bit.
+    pub fn run(
+        &self,
+        seed: u64,
+        resume: &Path,
+    ) -> Result<RunOutput<crate::dem::D2>, ExperimentError> {
+        let cfg = resumable(self.config(seed)?)?;
+        run_checkpointed::<D2>(&cfg, &pile_cache_dir(), resume)
+            .map_err(|e| ExperimentError::wrap("pile run", e))
     }
 
     /// The run's size for cost estimates: initial grains x steps ([`scene_size`]).
@@ -84,17 +94,18 @@ impl PileRun {
     /// Runs the pile with `seed` and also samples the kinetic energy summed in x bins of
     /// `ke_bin_width` [d] over the table (the space-time map of Fig. 8): returns the observables
     /// with the map's columns (`ke_x<centre>`, m g d) appended, one row per sample.
+    /// Checkpoints in `resume` ([`PileRun::run`]).
     pub fn observables_with_ke_map(
         &self,
         seed: u64,
         ke_bin_width: f64,
+        resume: &Path,
     ) -> Result<Table, ExperimentError> {
         let mut cfg = self.config(seed)?;
         cfg.ke_bin_width = ke_bin_width;
-        cfg.validate()
-            .map_err(|e| ExperimentError::wrap("scene config", e))?;
-        let out =
-            run_2d(&cfg, &pile_cache_dir()).map_err(|e| ExperimentError::wrap("pile run", e))?;
+        let cfg = resumable(cfg)?;
+        let out = run_checkpointed::<D2>(&cfg, &pile_cache_dir(), resume)
+            .map_err(|e| ExperimentError::wrap("pile run", e))?;
         let mut table = out.series;
         let map = out.ke_map.ok_or_else(|| {
             ExperimentError::wrap("pile run", "no kinetic-energy map (ke_bin_width = 0)")
@@ -110,6 +121,25 @@ impl PileRun {
     pub fn n_samples(&self) -> usize {
         (self.duration / self.sample_dt).round() as usize
     }
+}
+
+/// The shortest checkpoint interval of a task's run [sqrt(d/g)] ([`task_checkpoint_every`]).
+pub const MIN_TASK_CHECKPOINT: f64 = 100.0;
+
+/// The checkpoint interval of a task's run [sqrt(d/g)] with `warmup` and `duration`: a 256th of
+/// its simulated time, at least [`MIN_TASK_CHECKPOINT`] (a ci-profile run writes none). A
+/// checkpoint costs a few milliseconds for a w = 80 pile; a killed task loses at most one
+/// interval.
+pub fn task_checkpoint_every(warmup: f64, duration: f64) -> f64 {
+    ((warmup + duration) / 256.0).max(MIN_TASK_CHECKPOINT)
+}
+
+/// `cfg` with its checkpoint interval set for a task ([`task_checkpoint_every`]), checked.
+pub fn resumable(mut cfg: SceneConfig) -> Result<SceneConfig, ExperimentError> {
+    cfg.checkpoint_every = Some(task_checkpoint_every(cfg.warmup, cfg.duration));
+    cfg.validate()
+        .map_err(|e| ExperimentError::wrap("scene config", e))?;
+    Ok(cfg)
 }
 
 /// K(t) (eq. 6: +1 when k_l < k_r, else -1) of an observables table.
@@ -320,7 +350,7 @@ pub fn width_sweep(
             );
         }
     }
-    let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed))?;
+    let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed, t.resume_dir))?;
     Ok(tables
         .chunks(replicas as usize)
         .map(<[Table]>::to_vec)
@@ -360,5 +390,53 @@ mod tests {
             on: (1.0, 0.0),
         };
         assert_eq!(q.z(), 0.0);
+    }
+
+    /// A task's checkpoints do not enter its data (the claim of [`crate::simulate`]'s module doc
+    /// that [`PileRun::run`] relies on): a small sleeping pile (w = 12, T = 4, 30 sampled time
+    /// units) checkpointed every 2 time units gives the plain run's observables bit for bit, and
+    /// run again in the same directory it resumes from the last checkpoint left there and gives
+    /// them again. Also the final grains.
+    #[test]
+    fn checkpointed_pile_run_equals_plain_run() {
+        let dir = std::env::temp_dir().join(format!("sandpile-task-ckpt-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let (cache, resume) = (dir.join("piles"), dir.join("task.resume"));
+        let run = PileRun {
+            width: 12.0,
+            release_height: 10.0,
+            feed_interval: 4.0,
+            feed: FeedPoint::Point { x: 0.0 },
+            warmup: 6.0,
+            duration: 30.0,
+            sample_dt: 1.0,
+            dt: None,
+            sleep: true,
+        };
+        let cfg = run.config(7).unwrap();
+        let plain = crate::simulate::run_2d(&cfg, &cache).unwrap();
+        let mut ck = cfg.clone();
+        ck.checkpoint_every = Some(2.0);
+        let first = run_checkpointed::<D2>(&ck, &cache, &resume).unwrap();
+        assert_eq!(first.summary.resumed, 0);
+        let again = run_checkpointed::<D2>(&ck, &cache, &resume).unwrap();
+        assert_eq!(
+            again.summary.resumed, 1,
+            "resumed from the checkpoint left in place"
+        );
+        let bits = |t: &Table| -> Vec<Vec<u64>> {
+            t.columns
+                .iter()
+                .map(|c| c.values.iter().map(|v| v.to_bits()).collect())
+                .collect()
+        };
+        assert_eq!(plain.series.n_rows(), 30);
+        for out in [&first, &again] {
+            assert_eq!(bits(&out.series), bits(&plain.series));
+            assert_eq!(out.grains.x, plain.grains.x);
+            assert_eq!(out.grains.v, plain.grains.v);
+        }
+        assert!(plain.summary.steps > 0 && first.summary.steps == plain.summary.steps);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -174,9 +174,9 @@ impl Experiment for Fig01 {
                 Task::with_data("3d", 0, Snapshot::Solid(pile3.clone())).sized(size_3d),
             ],
             |t| match &t.data {
-                Snapshot::Flat(run) => {
-                    Ok::<_, ExperimentError>(grains_table_2d(&run.run(t.seed)?.grains))
-                }
+                Snapshot::Flat(run) => Ok::<_, ExperimentError>(grains_table_2d(
+                    &run.run(t.seed, t.resume_dir)?.grains,
+                )),
                 Snapshot::Solid(run) => run.run(t.seed).map(|(_, g)| grains_table_3d(&g)),
             },
         )?;

@@ -95,7 +95,7 @@ impl Experiment for Fig04 {
                 Task::with_data(POINT, r, pile.clone()).sized(size)
             })
             .collect();
-        let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed))?;
+        let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed, t.resume_dir))?;
         let x_top: Vec<Vec<f64>> = tables
             .iter()
             .map(|t| t.values("x_top").map(<[f64]>::to_vec))

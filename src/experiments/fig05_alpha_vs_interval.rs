@@ -202,8 +202,8 @@ impl Experiment for Fig05 {
                 });
             }
         }
-        let tables = run_sweep(ctx, &runs, &sweep, |run: &PileRun, seed| {
-            run.observables(seed)
+        let tables = run_sweep(ctx, &runs, &sweep, |run: &PileRun, seed, resume| {
+            run.observables(seed, resume)
         })?;
         let mut points = Vec::new();
         for (sp, reps) in sweep.iter().zip(&tables) {

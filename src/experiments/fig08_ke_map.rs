@@ -137,7 +137,9 @@ impl Experiment for Fig08 {
             .map(|r| Task::with_data("map", r, run.clone()).sized(size))
             .collect();
         let bin = p.ke_bin_width;
-        let tables = ctx.run_tasks(tasks, |t| t.data.observables_with_ke_map(t.seed, bin))?;
+        let tables = ctx.run_tasks(tasks, |t| {
+            t.data.observables_with_ke_map(t.seed, bin, t.resume_dir)
+        })?;
 
         let mut doc = ResultDoc::new();
         let params = ModeParams {

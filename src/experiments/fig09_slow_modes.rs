@@ -133,7 +133,7 @@ impl Experiment for Fig09 {
         let tasks = (0..p.replicas)
             .map(|r| Task::with_data("series", r, run.clone()).sized(size))
             .collect();
-        let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed))?;
+        let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed, t.resume_dir))?;
 
         let wrap = |e| ExperimentError::wrap("modes", e);
         let w_time = window as f64 * p.sample_dt;

@@ -138,7 +138,7 @@ impl Experiment for Fig10 {
                 tasks.push(Task::with_data(point, r, run.clone()).sized(size));
             }
         }
-        let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed))?;
+        let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed, t.resume_dir))?;
 
         let mut spectra_table = Table::new();
         let mut doc = ResultDoc::new();

@@ -126,7 +126,7 @@ fn run_slope(
     let tasks = (0..p.replicas)
         .map(|r| Task::with_data(format!("w={}", p.width), r, run.clone()).sized(size))
         .collect();
-    let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed))?;
+    let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed, t.resume_dir))?;
 
     let mut all = Vec::new();
     let mut longest = 0usize;

@@ -41,7 +41,9 @@ impl Experiment for Fig13 {
         let (runs, points) = sweep
             .split()
             .map_err(|m| config_error(ctx, "replicas", m))?;
-        let tables = run_sweep(ctx, &runs, &points, |run, seed| run.observables(seed))?;
+        let tables = run_sweep(ctx, &runs, &points, |run, seed, resume| {
+            run.observables(seed, resume)
+        })?;
         let f_of = |t: &Table, half: bool| -> Result<_, ExperimentError> {
             let (n_l, n_r) = (t.values("n_l")?, t.values("n_r")?);
             let n = if half {

@@ -65,9 +65,10 @@ pub fn config_error(ctx: &RunContext, field: &str, message: impl Into<String>) -
     }
 }
 
-/// Runs every replica of every point as one task, `task(run, seed)` computing a task's table
-/// (cached by the framework); returns per point its replicas' tables, in `points` order. Every
-/// point's scene config is checked before any task runs.
+/// Runs every replica of every point as one task, `task(run, seed, resume_dir)` computing a
+/// task's table (cached by the framework; `resume_dir` is the task's
+/// [`crate::experiment::TaskInput::resume_dir`]); returns per point its replicas' tables, in
+/// `points` order. Every point's scene config is checked before any task runs.
 pub fn run_sweep<F>(
     ctx: &mut RunContext,
     runs: &SweepRuns,
@@ -75,7 +76,7 @@ pub fn run_sweep<F>(
     task: F,
 ) -> Result<Vec<Vec<Table>>, ExperimentError>
 where
-    F: Fn(&PileRun, u64) -> Result<Table, ExperimentError> + Sync + Send,
+    F: Fn(&PileRun, u64, &std::path::Path) -> Result<Table, ExperimentError> + Sync + Send,
 {
     let mut tasks = Vec::new();
     for point in points {
@@ -93,7 +94,9 @@ where
             tasks.push(Task::with_data(point.label.clone(), r, run.clone()).sized(size));
         }
     }
-    let mut tables = ctx.run_tasks(tasks, |t| task(t.data, t.seed))?.into_iter();
+    let mut tables = ctx
+        .run_tasks(tasks, |t| task(t.data, t.seed, t.resume_dir))?
+        .into_iter();
     Ok(points
         .iter()
         .map(|p| tables.by_ref().take(p.replicas as usize).collect())

@@ -3,7 +3,8 @@
 //! `DemoWalk` runs seeded random walks (ChaCha8 from each task's derived seed), one task per
 //! (feed period T, replica), and writes a table, two plots and a result with comparisons against
 //! `[paper_values]`. Its counters let tests see how many tasks were actually computed, and
-//! `fail_index` / `panic_index` make one task fail to exercise resume.
+//! `fail_index` / `panic_index` make one task fail to exercise resume; with `resume_marker` every
+//! task leaves a file in its resume directory first and counts the markers it finds there.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
@@ -34,6 +35,8 @@ pub struct DemoWalk {
     pub fail_index: Option<usize>,
     pub panic_index: Option<usize>,
     pub nan_index: Option<usize>,
+    pub resume_marker: bool,
+    pub markers_found: AtomicUsize,
 }
 
 impl DemoWalk {
@@ -44,6 +47,8 @@ impl DemoWalk {
             fail_index: None,
             panic_index: None,
             nan_index: None,
+            resume_marker: false,
+            markers_found: AtomicUsize::new(0),
         }
     }
 
@@ -82,6 +87,14 @@ impl Experiment for DemoWalk {
         let n_steps = p.n_steps;
         let tables = ctx.run_tasks(tasks, |t| {
             self.calls.fetch_add(1, Ordering::SeqCst);
+            if self.resume_marker {
+                let marker = t.resume_dir.join("marker");
+                if marker.exists() {
+                    self.markers_found.fetch_add(1, Ordering::SeqCst);
+                }
+                std::fs::create_dir_all(t.resume_dir).map_err(|e| e.to_string())?;
+                std::fs::write(&marker, t.key).map_err(|e| e.to_string())?;
+            }
             if Some(t.index) == self.fail_index {
                 return Err(format!("simulated engine failure in task {}", t.index));
             }
