@@ -42,6 +42,43 @@ pub fn permute_vec<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
     *v = order.iter().map(|&k| v[k]).collect();
 }
 
+/// One operation done alike to every per-slot array of [`Grains`] and of
+/// [`crate::dem::sleep::SleepState`] (their `for_each_slot_array` lists the arrays once, for
+/// `permute`, `retain` and resets).
+pub trait SlotArrayOp {
+    /// Applies the operation to one array (one element per slot).
+    fn apply<T: Copy>(&mut self, v: &mut Vec<T>);
+}
+
+/// Reorders: slot k takes the element of slot `order[k]` ([`permute_vec`]).
+pub struct Permute<'a>(pub &'a [usize]);
+
+impl SlotArrayOp for Permute<'_> {
+    fn apply<T: Copy>(&mut self, v: &mut Vec<T>) {
+        permute_vec(v, self.0);
+    }
+}
+
+/// Keeps the elements of the slots `i` with `keep[i]` true, in their order.
+pub struct Retain<'a>(pub &'a [bool]);
+
+impl SlotArrayOp for Retain<'_> {
+    fn apply<T: Copy>(&mut self, v: &mut Vec<T>) {
+        assert_eq!(v.len(), self.0.len(), "one keep flag per slot");
+        let mut keep = self.0.iter();
+        v.retain(|_| keep.next().copied().unwrap_or(false));
+    }
+}
+
+/// Empties every array.
+pub struct Clear;
+
+impl SlotArrayOp for Clear {
+    fn apply<T: Copy>(&mut self, v: &mut Vec<T>) {
+        v.clear();
+    }
+}
+
 /// One grain as saved in a state file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(bound = "")]
@@ -111,56 +148,58 @@ impl<D: Dim> Grains<D> {
         self.x.len() - 1
     }
 
+    /// Applies `op` to every per-slot array. The pattern names every field, so a field added
+    /// later does not compile until it is placed here, and so in [`Grains::permute`] and
+    /// [`Grains::retain`] (adding to [`Grains::push`] is still by hand).
+    fn for_each_slot_array(&mut self, op: &mut impl SlotArrayOp) {
+        let Grains {
+            x,
+            v,
+            w,
+            r,
+            m,
+            inv_m,
+            inv_i,
+            id,
+            f,
+            tau,
+            n_contacts,
+            next_id: _,
+        } = self;
+        op.apply(x);
+        op.apply(v);
+        op.apply(w);
+        op.apply(r);
+        op.apply(m);
+        op.apply(inv_m);
+        op.apply(inv_i);
+        op.apply(id);
+        op.apply(f);
+        op.apply(tau);
+        op.apply(n_contacts);
+    }
+
     /// Reorders the slots: the grain in slot `order[k]` moves to slot k (`order` is a permutation
     /// of `0..len`). Ids, and so contact histories keyed by id, go with their grains.
     pub fn permute(&mut self, order: &[usize]) {
         debug_assert_eq!(order.len(), self.len());
-        permute_vec(&mut self.x, order);
-        permute_vec(&mut self.v, order);
-        permute_vec(&mut self.w, order);
-        permute_vec(&mut self.r, order);
-        permute_vec(&mut self.m, order);
-        permute_vec(&mut self.inv_m, order);
-        permute_vec(&mut self.inv_i, order);
-        permute_vec(&mut self.id, order);
-        permute_vec(&mut self.f, order);
-        permute_vec(&mut self.tau, order);
-        permute_vec(&mut self.n_contacts, order);
+        self.for_each_slot_array(&mut Permute(order));
     }
 
     /// Keeps the grains for which `keep[i]` is true, in their order. Returns the map from old slot
     /// to new slot (`None` for removed grains).
     pub fn retain(&mut self, keep: &[bool]) -> Vec<Option<usize>> {
-        let mut map = vec![None; self.len()];
         let mut j = 0;
-        for i in 0..self.len() {
-            if keep[i] {
-                map[i] = Some(j);
-                self.x[j] = self.x[i];
-                self.v[j] = self.v[i];
-                self.w[j] = self.w[i];
-                self.r[j] = self.r[i];
-                self.m[j] = self.m[i];
-                self.inv_m[j] = self.inv_m[i];
-                self.inv_i[j] = self.inv_i[i];
-                self.id[j] = self.id[i];
-                self.f[j] = self.f[i];
-                self.tau[j] = self.tau[i];
-                self.n_contacts[j] = self.n_contacts[i];
-                j += 1;
-            }
-        }
-        self.x.truncate(j);
-        self.v.truncate(j);
-        self.w.truncate(j);
-        self.r.truncate(j);
-        self.m.truncate(j);
-        self.inv_m.truncate(j);
-        self.inv_i.truncate(j);
-        self.id.truncate(j);
-        self.f.truncate(j);
-        self.tau.truncate(j);
-        self.n_contacts.truncate(j);
+        let map = keep
+            .iter()
+            .map(|&k| {
+                k.then(|| {
+                    j += 1;
+                    j - 1
+                })
+            })
+            .collect();
+        self.for_each_slot_array(&mut Retain(keep));
         map
     }
 

@@ -52,7 +52,7 @@
 
 use super::dim::{Dim, Linear};
 use super::error::DemError;
-use super::grain::Grains;
+use super::grain::{Clear, Grains, Permute, Retain, SlotArrayOp};
 use serde::{Deserialize, Serialize};
 
 /// The `[sleep]` section of a scene config.
@@ -246,55 +246,58 @@ impl SleepState {
         self.wake.push(false);
     }
 
+    /// Applies `op` to every per-slot array. The pattern names every field, so a field added
+    /// later does not compile until it is placed here (a per-slot array) or skipped (`_`), and so
+    /// in [`SleepState::retain`], [`SleepState::permute`] and [`SleepState::reset`] (adding to
+    /// [`SleepState::push`] is still by hand).
+    fn for_each_slot_array(&mut self, op: &mut impl SlotArrayOp) {
+        let SleepState {
+            config: _,
+            flag,
+            asleep,
+            still,
+            frozen,
+            buried,
+            touches_awake,
+            wake,
+            // Lists of slots, rebuilt from the flags (`rebuild_moving`).
+            moving: _,
+            fixed: _,
+            slept: _,
+            woken: _,
+            froze: _,
+            thawed: _,
+            // Scratch of one freeze check.
+            depth: _,
+        } = self;
+        op.apply(flag);
+        op.apply(asleep);
+        op.apply(still);
+        op.apply(frozen);
+        op.apply(buried);
+        op.apply(touches_awake);
+        op.apply(wake);
+    }
+
     /// Resets to `n` awake grains with the given fixedness.
     pub fn reset(&mut self, fixed: impl Iterator<Item = bool>) {
-        self.flag.clear();
-        self.asleep.clear();
-        self.still.clear();
-        self.frozen.clear();
-        self.buried.clear();
-        self.touches_awake.clear();
-        self.wake.clear();
+        self.for_each_slot_array(&mut Clear);
         for f in fixed {
             self.push(f);
         }
     }
 
-    /// Applies a slot map from [`crate::dem::grain::Grains::retain`].
+    /// Applies a slot map from [`crate::dem::grain::Grains::retain`] (`None`: removed).
     pub fn retain(&mut self, map: &[Option<usize>]) {
-        for (old, new) in map.iter().enumerate() {
-            if let Some(new) = *new {
-                self.flag[new] = self.flag[old];
-                self.asleep[new] = self.asleep[old];
-                self.still[new] = self.still[old];
-                self.frozen[new] = self.frozen[old];
-                self.buried[new] = self.buried[old];
-                self.touches_awake[new] = self.touches_awake[old];
-                self.wake[new] = self.wake[old];
-            }
-        }
-        let n = map.iter().filter(|m| m.is_some()).count();
-        self.flag.truncate(n);
-        self.asleep.truncate(n);
-        self.still.truncate(n);
-        self.frozen.truncate(n);
-        self.buried.truncate(n);
-        self.touches_awake.truncate(n);
-        self.wake.truncate(n);
+        let keep: Vec<bool> = map.iter().map(Option::is_some).collect();
+        self.for_each_slot_array(&mut Retain(&keep));
     }
 
     /// Reorders the per-grain states with the grains ([`crate::dem::grain::Grains::permute`]:
     /// slot k takes the state of slot `order[k]`) and recomputes the lists of moving and fixed
     /// grains.
     pub fn permute(&mut self, order: &[usize]) {
-        use crate::dem::grain::permute_vec;
-        permute_vec(&mut self.flag, order);
-        permute_vec(&mut self.asleep, order);
-        permute_vec(&mut self.still, order);
-        permute_vec(&mut self.frozen, order);
-        permute_vec(&mut self.buried, order);
-        permute_vec(&mut self.touches_awake, order);
-        permute_vec(&mut self.wake, order);
+        self.for_each_slot_array(&mut Permute(order));
         self.rebuild_moving();
     }
 
