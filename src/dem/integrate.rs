@@ -237,7 +237,7 @@ impl<D: Dim> World<D> {
             }
             *states = kept;
         }
-        self.sleep.retain(&map);
+        self.sleep.retain(keep);
         self.sleep.rebuild_moving();
         self.work.resize(self.grains.len());
     }

@@ -287,10 +287,10 @@ impl SleepState {
         }
     }
 
-    /// Applies a slot map from [`crate::dem::grain::Grains::retain`] (`None`: removed).
-    pub fn retain(&mut self, map: &[Option<usize>]) {
-        let keep: Vec<bool> = map.iter().map(Option::is_some).collect();
-        self.for_each_slot_array(&mut Retain(&keep));
+    /// Keeps the states of the slots with `keep[i]` true, in their order (as
+    /// [`crate::dem::grain::Grains::retain`] keeps the grains).
+    pub fn retain(&mut self, keep: &[bool]) {
+        self.for_each_slot_array(&mut Retain(keep));
     }
 
     /// Reorders the per-grain states with the grains ([`crate::dem::grain::Grains::permute`]:

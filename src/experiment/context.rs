@@ -835,10 +835,7 @@ where
         match Table::read_csv(path) {
             Ok(t) => {
                 // Left over if the run was killed between caching the table and removing it.
-                if resume_dir.exists() {
-                    std::fs::remove_dir_all(&resume_dir)
-                        .map_err(|e| ExperimentError::io(&resume_dir, e))?;
-                }
+                remove_dir_if_present(&resume_dir)?;
                 return Ok((t, true));
             }
             Err(e) => eprintln!(
@@ -873,11 +870,16 @@ where
         }
     };
     table.write_csv(path).map_err(|e| failed(Box::new(e)))?;
-    if resume_dir.exists() {
-        std::fs::remove_dir_all(&resume_dir)
-            .map_err(|e| failed(Box::new(ExperimentError::io(&resume_dir, e))))?;
-    }
+    remove_dir_if_present(&resume_dir).map_err(|e| failed(Box::new(e)))?;
     Ok((table, false))
+}
+
+/// Removes `dir` and what it holds, if it exists.
+fn remove_dir_if_present(dir: &Path) -> Result<()> {
+    if dir.exists() {
+        std::fs::remove_dir_all(dir).map_err(|e| ExperimentError::io(dir, e))?;
+    }
+    Ok(())
 }
 
 /// Deletes every cached task (`tasks/*.csv`), every task's resume directory (`tasks/*.resume/`)
@@ -895,7 +897,7 @@ pub fn clear_task_caches(out_dir: &Path) -> Result<usize> {
             std::fs::remove_file(&p).map_err(|e| ExperimentError::io(&p, e))?;
             removed += 1;
         } else if p.is_dir() && p.extension().is_some_and(|x| x == RESUME_EXTENSION) {
-            std::fs::remove_dir_all(&p).map_err(|e| ExperimentError::io(&p, e))?;
+            remove_dir_if_present(&p)?;
         }
     }
     let stamp = out_dir.join(CACHE_STAMP_FILE);

@@ -81,9 +81,7 @@ impl PileRun {
         seed: u64,
         resume: &Path,
     ) -> Result<RunOutput<crate::dem::D2>, ExperimentError> {
-        let cfg = resumable(self.config(seed)?)?;
-        run_checkpointed::<D2>(&cfg, &pile_cache_dir(), resume)
-            .map_err(|e| ExperimentError::wrap("pile run", e))
+        run_resumable(self.config(seed)?, resume, "pile run")
     }
 
     /// The run's size for cost estimates: initial grains x steps ([`scene_size`]).
@@ -103,9 +101,7 @@ impl PileRun {
     ) -> Result<Table, ExperimentError> {
         let mut cfg = self.config(seed)?;
         cfg.ke_bin_width = ke_bin_width;
-        let cfg = resumable(cfg)?;
-        let out = run_checkpointed::<D2>(&cfg, &pile_cache_dir(), resume)
-            .map_err(|e| ExperimentError::wrap("pile run", e))?;
+        let out = run_resumable(cfg, resume, "pile run")?;
         let mut table = out.series;
         let map = out.ke_map.ok_or_else(|| {
             ExperimentError::wrap("pile run", "no kinetic-energy map (ke_bin_width = 0)")
@@ -134,12 +130,20 @@ pub fn task_checkpoint_every(warmup: f64, duration: f64) -> f64 {
     ((warmup + duration) / 256.0).max(MIN_TASK_CHECKPOINT)
 }
 
-/// `cfg` with its checkpoint interval set for a task ([`task_checkpoint_every`]), checked.
-pub fn resumable(mut cfg: SceneConfig) -> Result<SceneConfig, ExperimentError> {
+/// Runs a task's 2D scene `cfg` (checked here) with the pile cache folder, checkpointing into
+/// `resume` (the task's [`crate::experiment::TaskInput::resume_dir`]) every
+/// [`task_checkpoint_every`] and resuming from a checkpoint found there; `what` names the run in
+/// an error.
+pub fn run_resumable(
+    mut cfg: SceneConfig,
+    resume: &Path,
+    what: &str,
+) -> Result<RunOutput<D2>, ExperimentError> {
     cfg.checkpoint_every = Some(task_checkpoint_every(cfg.warmup, cfg.duration));
     cfg.validate()
         .map_err(|e| ExperimentError::wrap("scene config", e))?;
-    Ok(cfg)
+    run_checkpointed::<D2>(&cfg, &pile_cache_dir(), resume)
+        .map_err(|e| ExperimentError::wrap(what, e))
 }
 
 /// K(t) (eq. 6: +1 when k_l < k_r, else -1) of an observables table.

@@ -32,7 +32,7 @@
 //! and the text of `result.toml`'s summary therefore change from run to run; the task data, the
 //! error tables and the numbers do not.
 
-use super::common::{mean_sem, resumable, FittedSpectrum, PileRun};
+use super::common::{mean_sem, run_resumable, FittedSpectrum, PileRun};
 use crate::bench::time_run;
 use crate::dem::collision::{run_collision, Partner};
 use crate::dem::config::{FeedPoint, SceneConfig};
@@ -46,7 +46,7 @@ use crate::experiment::{
     plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table, Task,
 };
 use crate::observe::{sample, slope_angles};
-use crate::simulate::{pile_cache_dir, prepared_scene_2d, run_checkpointed};
+use crate::simulate::{pile_cache_dir, prepared_scene_2d};
 use serde::Deserialize;
 
 /// The experiment.
@@ -599,10 +599,7 @@ impl Experiment for SpeedVsError {
                 let mut cfg = cfg.clone();
                 cfg.seed = t.seed;
                 // Hours at the finest dt: checkpointed, so a killed run resumes mid-task.
-                let cfg = resumable(cfg)?;
-                run_checkpointed::<D2>(&cfg, &pile_cache_dir(), t.resume_dir)
-                    .map(|r| r.series)
-                    .map_err(|e| ExperimentError::wrap("spectrum run", e))
+                run_resumable(cfg, t.resume_dir, "spectrum run").map(|r| r.series)
             }
         })?;
         let (e_tables, rest) = tables.split_at(ks.len());
