@@ -31,8 +31,10 @@
 //! ([`crate::experiments::common::PileRun`], the spectrum runs of `speed_vs_error`) also
 //! checkpoint inside, in their task's resume directory
 //! ([`crate::experiment::TaskInput::resume_dir`]), so a killed run loses at most one checkpoint
-//! interval of each task in flight. The 3D pile tasks and `sleep_effect`'s runs (their own step
-//! loops) resume at task granularity only.
+//! interval of each task in flight. So do the 3D pile tasks
+//! ([`crate::experiments::pile3d::Pile3dRun`]) and `sleep_effect`'s runs, through [`run_from`]: the
+//! same loop from another first scene (a shared 3D pile re-seeded per replica, whose stream's
+//! seed the checkpoint keeps) with extra columns.
 
 use crate::dem::config::SceneConfig;
 use crate::dem::dim::{Dim, D2, D3};
@@ -253,7 +255,8 @@ pub struct Checkpoint<D: Dim> {
 /// Runs a scene of dimension `D` from `cfg`: prepares (or loads) the pile, feeds for `warmup`,
 /// then samples every `sample_dt` for `duration`. No checkpoints (see [`run_checkpointed`]).
 pub fn run<D: Observed>(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput<D>, DemError> {
-    run_with::<D>(cfg, cache_dir, None)
+    let start = || prepared_scene::<D>(cfg, cache_dir);
+    run_with::<D>(cfg, None, &RunSource::plain(cfg, &start))
 }
 
 /// [`run`] with checkpoints in `out_dir/checkpoint/` every `cfg.checkpoint_every` (none if it is
@@ -264,7 +267,48 @@ pub fn run_checkpointed<D: Observed>(
     cache_dir: &Path,
     out_dir: &Path,
 ) -> Result<RunOutput<D>, DemError> {
-    run_with::<D>(cfg, cache_dir, Some(out_dir))
+    let start = || prepared_scene::<D>(cfg, cache_dir);
+    run_with::<D>(cfg, Some(out_dir), &RunSource::plain(cfg, &start))
+}
+
+/// Where a run's first scene comes from and what it samples beyond `D`'s observables
+/// ([`run_from`]).
+pub struct RunSource<'a, D: Observed> {
+    /// Makes the first scene; called only when no checkpoint is found.
+    pub start: &'a dyn Fn() -> Result<Scene<D>, DemError>,
+    /// The seed of that scene's random stream ([`Scene::rng_seed`]): a checkpoint whose stream
+    /// has another is refused (it belongs to another replica).
+    pub rng_seed: u64,
+    /// Names and units of the extra columns, appended to [`Observed::columns`].
+    pub extra_columns: &'a [(&'static str, &'static str)],
+    /// Their values at a sample (one per extra column); must only read the scene.
+    pub extra: &'a dyn Fn(&Scene<D>) -> Vec<f64>,
+}
+
+impl<'a, D: Observed> RunSource<'a, D> {
+    /// `start` with the stream of `cfg.seed` and no extra columns (what [`run`] and
+    /// [`run_checkpointed`] use, `start` making the prepared pile).
+    fn plain(cfg: &SceneConfig, start: &'a dyn Fn() -> Result<Scene<D>, DemError>) -> Self {
+        RunSource {
+            start,
+            rng_seed: cfg.seed,
+            extra_columns: &[],
+            extra: &|_| Vec::new(),
+        }
+    }
+}
+
+/// [`run`] (`out_dir` None) or [`run_checkpointed`] (Some) from another first scene, with extra
+/// columns ([`RunSource`]): the 3D experiments re-seed a shared prepared pile per replica and
+/// sample more than the observables. With `out_dir`, checkpoints in `out_dir/checkpoint/` every
+/// `cfg.checkpoint_every` and resumes from one found there; the data are the same as an
+/// uninterrupted run's, bit for bit.
+pub fn run_from<D: Observed>(
+    cfg: &SceneConfig,
+    source: &RunSource<'_, D>,
+    out_dir: Option<&Path>,
+) -> Result<RunOutput<D>, DemError> {
+    run_with::<D>(cfg, out_dir, source)
 }
 
 /// A config with the fields that may differ between the attempts of one run cleared.
@@ -312,6 +356,7 @@ fn bytes_to_f64s(bytes: &[u8]) -> Vec<f64> {
 #[allow(clippy::type_complexity)]
 fn load_checkpoint<D: Observed>(
     cfg: &SceneConfig,
+    rng_seed: u64,
     dir: &Path,
     width: usize,
 ) -> Result<Option<(Scene<D>, Progress, Vec<f64>)>, DemError> {
@@ -333,6 +378,18 @@ fn load_checkpoint<D: Observed>(
                 "a checkpoint of a different config ({}); delete {} to start over, or use \
                  another --out",
                 first_difference(cfg, &ck.scene.config),
+                dir.display()
+            ),
+        ));
+    }
+    if ck.scene.seed() != rng_seed {
+        return Err(DemError::state(
+            &path,
+            format!(
+                "a checkpoint of another replica (its random stream has seed {}, this run's {}); \
+                 delete {} to start over",
+                ck.scene.seed(),
+                rng_seed,
                 dir.display()
             ),
         ));
@@ -426,8 +483,8 @@ fn write_checkpoint<D: Observed>(
 
 fn run_with<D: Observed>(
     cfg: &SceneConfig,
-    cache_dir: &Path,
     out_dir: Option<&Path>,
+    source: &RunSource<'_, D>,
 ) -> Result<RunOutput<D>, DemError> {
     cfg.validate()?;
     let start = Instant::now();
@@ -436,17 +493,18 @@ fn run_with<D: Observed>(
     } else {
         0
     };
-    let n_cols = D::columns().len();
+    // A record: the observables, the extra columns, the kinetic-energy bins.
+    let n_cols = D::columns().len() + source.extra_columns.len();
     let width = n_cols + n_bins;
     let ck_dir = out_dir.map(|d| d.join(CHECKPOINT_DIR));
     let resumed = match &ck_dir {
-        Some(dir) => load_checkpoint::<D>(cfg, dir, width)?,
+        Some(dir) => load_checkpoint::<D>(cfg, source.rng_seed, dir, width)?,
         None => None,
     };
     let (mut scene, mut progress, mut records) = match resumed {
         Some(r) => r,
         None => {
-            let scene = prepared_scene::<D>(cfg, cache_dir)?;
+            let scene = (source.start)()?;
             let progress = Progress {
                 phase: Phase::Warmup,
                 done: 0,
@@ -476,6 +534,8 @@ fn run_with<D: Observed>(
         ),
     ];
     let mut bins = Vec::new();
+    let n_extra = source.extra_columns.len();
+    let mut bad_extra: Option<usize> = None;
     for (phase, duration, total) in phases {
         if phase < progress.phase {
             continue;
@@ -504,10 +564,21 @@ fn run_with<D: Observed>(
             let particle_steps = &mut progress.particle_steps;
             let records = &mut records;
             let bins = &mut bins;
+            let bad_extra = &mut bad_extra;
             scene.run(span, cfg.sample_dt, |s| {
                 if phase == Phase::Sampling {
                     let t = s.world.t - t0;
                     records.extend(D::sample_row(s, t));
+                    let extra = (source.extra)(s);
+                    if extra.len() != n_extra {
+                        bad_extra.get_or_insert(extra.len());
+                    }
+                    records.extend(
+                        extra
+                            .into_iter()
+                            .chain(std::iter::repeat(f64::NAN))
+                            .take(n_extra),
+                    );
                     if n_bins > 0 {
                         ke_bins(&s.world.grains, cfg.ke_bin_width, n_bins, bins);
                         records.extend_from_slice(bins);
@@ -515,6 +586,13 @@ fn run_with<D: Observed>(
                 }
                 *particle_steps += s.mobile_count() as f64 * (cfg.sample_dt / s.world.dt);
             })?;
+            if let Some(got) = bad_extra {
+                return Err(DemError::config(
+                    "extra columns",
+                    got,
+                    format!("{n_extra} values per sample, as many as named"),
+                ));
+            }
             progress.done += chunk;
             if let (Some(k), Some(dir)) = (every, &ck_dir) {
                 if progress.done % k == 0 && progress.done < total {
@@ -527,7 +605,7 @@ fn run_with<D: Observed>(
     let n_rows = records.len() / width;
     let column = |k: usize| -> Vec<f64> { (0..n_rows).map(|r| records[r * width + k]).collect() };
     let mut series = Table::new();
-    for (k, (name, unit)) in D::columns().iter().enumerate() {
+    for (k, (name, unit)) in D::columns().iter().chain(source.extra_columns).enumerate() {
         series = series.with(*name, *unit, column(k));
     }
     let ke_map = (n_bins > 0).then(|| {

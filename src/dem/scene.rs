@@ -76,6 +76,8 @@ pub struct Scene<D: Dim> {
     /// Counters.
     pub stats: FeedStats,
     rng: ChaCha12Rng,
+    /// The seed `rng` was made from.
+    rng_seed: u64,
     /// Feed x_f drawn while the release waited.
     pending_point: Option<D::Vector>,
 }
@@ -107,8 +109,14 @@ impl<D: Dim> Scene<D> {
             feeder,
             stats: FeedStats::default(),
             rng: ChaCha12Rng::seed_from_u64(rng_seed),
+            rng_seed,
             pending_point: None,
         }
+    }
+
+    /// The seed of the random stream (as given to [`Scene::from_world`]).
+    pub fn rng_seed(&self) -> u64 {
+        self.rng_seed
     }
 
     /// The random stream's position, for state files.

@@ -114,6 +114,10 @@ pub struct SceneState<D: Dim> {
     pub stats: FeedStats,
     /// Position of the scene's random stream.
     pub rng_word_pos: u128,
+    /// Seed of the scene's random stream when it is not `config.seed` (a run re-seeded from a
+    /// shared prepared pile, as the 3D experiments do); absent: `config.seed`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rng_seed: Option<u64>,
     /// Sleep states of the grains that sleep or are becoming still: (id, asleep, still time,
     /// boundary).
     pub sleep: Vec<crate::dem::sleep::SleepRecord>,
@@ -270,6 +274,7 @@ impl<D: Dim> SceneState<D> {
             feeder: scene.feeder.clone(),
             stats: scene.stats,
             rng_word_pos: scene.rng_word_pos(),
+            rng_seed: (scene.rng_seed() != config.seed).then_some(scene.rng_seed()),
             sleep: w.sleep_records(),
             dynamics: None,
         }
@@ -384,6 +389,11 @@ impl<D: Dim> SceneState<D> {
         Ok(())
     }
 
+    /// The seed of the scene's random stream.
+    pub fn seed(&self) -> u64 {
+        self.rng_seed.unwrap_or(self.config.seed)
+    }
+
     /// Rebuilds the scene: grains, walls, then the grain and wall contact histories (the walls
     /// are re-added before their histories, which index them), the sleep states, and with saved
     /// dynamics the forces and predicted velocities. Call on a checked state (the loaders do).
@@ -412,7 +422,7 @@ impl<D: Dim> SceneState<D> {
             world.sleep.woken = d.woken;
             world.resume(&d.vp, &d.wp);
         }
-        let mut scene = Scene::from_world(world, self.width, self.feeder.clone(), cfg.seed);
+        let mut scene = Scene::from_world(world, self.width, self.feeder.clone(), self.seed());
         scene.table_top = self.table_top;
         scene.kill_height = self.kill_height;
         scene.stats = self.stats;

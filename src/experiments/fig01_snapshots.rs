@@ -177,7 +177,9 @@ impl Experiment for Fig01 {
                 Snapshot::Flat(run) => Ok::<_, ExperimentError>(grains_table_2d(
                     &run.run(t.seed, t.resume_dir)?.grains,
                 )),
-                Snapshot::Solid(run) => run.run(t.seed).map(|(_, g)| grains_table_3d(&g)),
+                Snapshot::Solid(run) => run
+                    .run(t.seed, t.resume_dir)
+                    .map(|(_, g)| grains_table_3d(&g)),
             },
         )?;
         let t = &tables[0];

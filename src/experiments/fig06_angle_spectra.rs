@@ -152,7 +152,9 @@ impl Experiment for Fig06 {
         let tasks = (0..p.replicas)
             .map(|r| Task::with_data(point.clone(), r, pile.clone()).sized(size))
             .collect();
-        let tables = ctx.run_tasks(tasks, |t| t.data.run(t.seed).map(|(table, _)| table))?;
+        let tables = ctx.run_tasks(tasks, |t| {
+            t.data.run(t.seed, t.resume_dir).map(|(table, _)| table)
+        })?;
         let column = |name: &str| -> Result<Vec<Vec<f64>>, ExperimentError> {
             tables
                 .iter()

@@ -199,7 +199,9 @@ impl Experiment for Fig07 {
                 tasks.push(Task::with_data(format!("T={t}"), r, run.clone()).sized(size));
             }
         }
-        let tables = ctx.run_tasks(tasks, |t| t.data.run(t.seed).map(|(table, _)| table))?;
+        let tables = ctx.run_tasks(tasks, |t| {
+            t.data.run(t.seed, t.resume_dir).map(|(table, _)| table)
+        })?;
 
         // Points in ascending T.
         let mut points: Vec<(f64, Vec<Table>, String)> = vec![(

@@ -147,6 +147,7 @@ impl Experiment for FreezeEffect {
             let (table, _) = t.data.run_with(
                 t.seed,
                 &pile_cache_dir(),
+                Some(t.resume_dir),
                 &[("slope", "deg"), ("slope_valid", "1")],
                 |s| {
                     // NaN (fewer than 3 annuli with grains) is stored as 0, flagged.

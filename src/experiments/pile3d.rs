@@ -14,15 +14,17 @@
 //!
 //! Composition only: the physics is in [`crate::dem`], the observables in [`crate::observe`].
 
+use super::common::task_checkpoint_every;
 use crate::dem::config::{FeedPoint, PileConfig, Release, SceneConfig};
+use crate::dem::error::DemError;
 use crate::dem::grain::Grains;
 use crate::dem::scene::Scene;
 use crate::dem::sleep::{FreezeConfig, SleepConfig};
 use crate::dem::D3;
 use crate::experiment::cost::{scene_size, TaskSize};
 use crate::experiment::{derive_seed, ExperimentError, Table};
-use crate::observe::{sample_3d, OBSERVABLE_COLUMNS_3D};
-use crate::simulate::{pile_cache_dir, prepared_scene_3d};
+use crate::observe::OBSERVABLE_COLUMNS_3D;
+use crate::simulate::{pile_cache_dir, prepared_scene_3d, run_from, RunOutput, RunSource};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -34,6 +36,18 @@ pub const FILL_ANGLE_DEG: f64 = 25.0;
 /// `derive_seed("pile3d", "w=<width>", 0)`.
 pub fn pile_seed(width: f64) -> u64 {
     derive_seed("pile3d", &format!("w={width}"), 0)
+}
+
+/// The prepared pile of `cfg` (cached in `cache_dir`) with its random stream re-seeded by `seed`.
+fn reseeded(cfg: &SceneConfig, seed: u64, cache_dir: &Path) -> Result<Scene<D3>, DemError> {
+    let pile = prepared_scene_3d(cfg, cache_dir)?;
+    let (width, feeder, stats) = (pile.width, pile.feeder.clone(), pile.stats);
+    let (table_top, kill_height) = (pile.table_top, pile.kill_height);
+    let mut scene = Scene::from_world(pile.world, width, feeder, seed);
+    scene.table_top = table_top;
+    scene.kill_height = kill_height;
+    scene.stats = stats;
+    Ok(scene)
 }
 
 /// The settings of one 3D pile run, as the 3D experiments' profiles give them.
@@ -120,32 +134,27 @@ impl Pile3dRun {
     /// The prepared pile (cached in `cache_dir`) with its random stream re-seeded by `seed` (see
     /// the module doc).
     pub fn scene_in(&self, seed: u64, cache_dir: &Path) -> Result<Scene<D3>, ExperimentError> {
-        let cfg = self.config()?;
-        let pile =
-            prepared_scene_3d(&cfg, cache_dir).map_err(|e| ExperimentError::wrap("3D pile", e))?;
-        let (width, feeder, stats) = (pile.width, pile.feeder.clone(), pile.stats);
-        let (table_top, kill_height) = (pile.table_top, pile.kill_height);
-        let mut scene = Scene::from_world(pile.world, width, feeder, seed);
-        scene.table_top = table_top;
-        scene.kill_height = kill_height;
-        scene.stats = stats;
-        Ok(scene)
+        reseeded(&self.config()?, seed, cache_dir).map_err(|e| ExperimentError::wrap("3D pile", e))
     }
 
-    /// [`Pile3dRun::run_in`] with the pile cache folder ([`pile_cache_dir`]).
-    pub fn run(&self, seed: u64) -> Result<(Table, Grains<D3>), ExperimentError> {
-        self.run_in(seed, &pile_cache_dir())
+    /// [`Pile3dRun::run_in`] with the pile cache folder ([`pile_cache_dir`]), checkpointing in
+    /// `resume` (a task's [`crate::experiment::TaskInput::resume_dir`]).
+    pub fn run(&self, seed: u64, resume: &Path) -> Result<(Table, Grains<D3>), ExperimentError> {
+        self.run_in(seed, &pile_cache_dir(), Some(resume))
     }
 
     /// Feeds for the warm-up, then samples every `sample_dt` for `duration`: the task table
     /// ([`columns`]; t from the start of sampling) and the grains at the end. The prepared pile
-    /// is cached in `cache_dir`.
+    /// is cached in `cache_dir`. With `resume`, the run checkpoints there every
+    /// [`task_checkpoint_every`] and resumes from a checkpoint it finds there, so a killed task
+    /// continues where it was, with the same bits as an uninterrupted run.
     pub fn run_in(
         &self,
         seed: u64,
         cache_dir: &Path,
+        resume: Option<&Path>,
     ) -> Result<(Table, Grains<D3>), ExperimentError> {
-        self.run_with(seed, cache_dir, &[], |_| Vec::new())
+        self.run_with(seed, cache_dir, resume, &[], |_| Vec::new())
     }
 
     /// [`Pile3dRun::run_in`] with extra columns: `extra` (names and units) appended to
@@ -155,50 +164,65 @@ impl Pile3dRun {
         &self,
         seed: u64,
         cache_dir: &Path,
+        resume: Option<&Path>,
         extra: &[(&'static str, &'static str)],
         sample: impl Fn(&Scene<D3>) -> Vec<f64>,
     ) -> Result<(Table, Grains<D3>), ExperimentError> {
-        let mut scene = self.scene_in(seed, cache_dir)?;
-        let wrap = |e| ExperimentError::wrap("3D pile run", e);
-        if self.warmup > 0.0 {
-            scene
-                .run(self.warmup, self.sample_dt, |_| {})
-                .map_err(wrap)?;
-        }
-        let t0 = scene.world.t;
-        let radius = 0.5 * self.width;
-        let mut rows: Vec<Vec<f64>> = Vec::new();
-        scene
-            .run(self.duration, self.sample_dt, |s| {
-                let mut row = sample_3d(&s.world.grains, s.world.t - t0, s.table_top, radius)
-                    .values()
-                    .to_vec();
-                let sl = &s.world.sleep;
-                let mobile = s.mobile_count();
-                row.push(if sl.enabled() {
+        let out = self.run_output(seed, cache_dir, resume, extra, sample)?;
+        Ok((out.series, out.grains))
+    }
+
+    /// [`Pile3dRun::run_with`], returning the whole run output (its summary says how often it
+    /// resumed).
+    pub fn run_output(
+        &self,
+        seed: u64,
+        cache_dir: &Path,
+        resume: Option<&Path>,
+        extra: &[(&'static str, &'static str)],
+        sample: impl Fn(&Scene<D3>) -> Vec<f64>,
+    ) -> Result<RunOutput<D3>, ExperimentError> {
+        let every = task_checkpoint_every(self.warmup, self.duration);
+        self.run_every(seed, cache_dir, resume.map(|r| (r, every)), extra, sample)
+    }
+
+    /// [`Pile3dRun::run_output`] checkpointing every `resume.1` [sqrt(d/g)] in `resume.0`.
+    fn run_every(
+        &self,
+        seed: u64,
+        cache_dir: &Path,
+        resume: Option<(&Path, f64)>,
+        extra: &[(&'static str, &'static str)],
+        sample: impl Fn(&Scene<D3>) -> Vec<f64>,
+    ) -> Result<RunOutput<D3>, ExperimentError> {
+        let mut cfg = self.config()?;
+        cfg.checkpoint_every = resume.map(|(_, every)| every);
+        let mut all: Vec<(&'static str, &'static str)> =
+            columns()[OBSERVABLE_COLUMNS_3D.len()..].to_vec();
+        all.extend_from_slice(extra);
+        let plain = self.config()?;
+        let start = || reseeded(&plain, seed, cache_dir);
+        let counters_and_extra = |s: &Scene<D3>| {
+            let sl = &s.world.sleep;
+            let mut row = vec![
+                if sl.enabled() {
                     sl.moving.len() as f64
                 } else {
-                    mobile as f64
-                });
-                row.push(sl.frozen_count() as f64);
-                row.extend(sample(s));
-                rows.push(row);
-            })
-            .map_err(wrap)?;
-        let mut table = Table::new();
-        let mut all = columns();
-        all.extend_from_slice(extra);
-        if let Some(r) = rows.first().filter(|r| r.len() != all.len()) {
-            let sampled = r.len() - (all.len() - extra.len());
-            return Err(ExperimentError::wrap(
-                "3D pile run",
-                format!("{} extra columns named, {sampled} sampled", extra.len()),
-            ));
-        }
-        for (k, (name, unit)) in all.into_iter().enumerate() {
-            table = table.with(name, unit, rows.iter().map(|r| r[k]).collect());
-        }
-        Ok((table, scene.world.grains))
+                    s.mobile_count() as f64
+                },
+                sl.frozen_count() as f64,
+            ];
+            row.extend(sample(s));
+            row
+        };
+        let source = RunSource {
+            start: &start,
+            rng_seed: seed,
+            extra_columns: &all,
+            extra: &counters_and_extra,
+        };
+        run_from::<D3>(&cfg, &source, resume.map(|(dir, _)| dir))
+            .map_err(|e| ExperimentError::wrap("3D pile run", e))
     }
 
     /// Samples per series.
@@ -233,9 +257,9 @@ mod tests {
     fn replicas_share_the_pile_not_the_feed() {
         let run = tiny();
         let dir = std::env::temp_dir().join(format!("sandpile-pile3d-{}", std::process::id()));
-        let (a, _) = run.run_in(1, &dir).unwrap();
-        let (b, _) = run.run_in(2, &dir).unwrap();
-        let (a2, _) = run.run_in(1, &dir).unwrap();
+        let (a, _) = run.run_in(1, &dir, None).unwrap();
+        let (b, _) = run.run_in(2, &dir, None).unwrap();
+        let (a2, _) = run.run_in(1, &dir, None).unwrap();
         assert_eq!(a, a2, "same seed, different bits");
         assert_ne!(a.values("z_top").unwrap(), b.values("z_top").unwrap());
         assert_eq!(a.values("n_grains").unwrap(), b.values("n_grains").unwrap());
@@ -247,6 +271,74 @@ mod tests {
             assert!((t - (k + 1) as f64).abs() < 1e-9, "sample {k} at t = {t}");
         }
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A task's 3D run resumes from inside (what [`Pile3dRun::run`] relies on): the tiny
+    /// sleeping, freezing pile fed for 4 and sampled for 12 time units, checkpointed every 2,
+    /// gives the plain run's table (with an extra column) and final grains bit for bit; run again
+    /// in the same directory it resumes from the last checkpoint left there (which holds the
+    /// re-seeded random stream, so the fed grains are this replica's) and gives them again; and
+    /// a run with another seed refuses that checkpoint, naming both seeds.
+    #[test]
+    fn checkpointed_run_equals_plain_run() {
+        let mut run = tiny();
+        run.warmup = 4.0;
+        run.duration = 12.0;
+        let dir = std::env::temp_dir().join(format!("sandpile-pile3d-ckpt-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let (cache, resume) = (dir.join("piles"), dir.join("task.resume"));
+        let extra = [("n_contacts", "1")];
+        let contacts = |s: &Scene<D3>| {
+            vec![s
+                .world
+                .grains
+                .n_contacts
+                .iter()
+                .map(|&c| c as f64)
+                .sum::<f64>()]
+        };
+        let plain = run.run_every(5, &cache, None, &extra, contacts).unwrap();
+        let first = run
+            .run_every(5, &cache, Some((&resume, 2.0)), &extra, contacts)
+            .unwrap();
+        assert_eq!(first.summary.resumed, 0);
+        assert!(resume.join(crate::simulate::CHECKPOINT_DIR).is_dir());
+        let again = run
+            .run_every(5, &cache, Some((&resume, 2.0)), &extra, contacts)
+            .unwrap();
+        assert_eq!(
+            again.summary.resumed, 1,
+            "resumed from the checkpoint left in place"
+        );
+        let bits = |t: &Table| -> Vec<Vec<u64>> {
+            t.columns
+                .iter()
+                .map(|c| c.values.iter().map(|v| v.to_bits()).collect())
+                .collect()
+        };
+        assert_eq!(plain.series.n_rows(), run.n_samples());
+        assert!(plain
+            .series
+            .values("n_contacts")
+            .unwrap()
+            .iter()
+            .any(|&c| c > 0.0));
+        for out in [&first, &again] {
+            assert_eq!(bits(&out.series), bits(&plain.series));
+            assert_eq!(out.grains.x, plain.grains.x);
+            assert_eq!(out.grains.v, plain.grains.v);
+        }
+        let (table, _) = run.run_in(5, &cache, None).unwrap();
+        assert_eq!(table.columns.len() + 1, plain.series.columns.len());
+        let msg = match run.run_every(6, &cache, Some((&resume, 2.0)), &extra, contacts) {
+            Ok(_) => panic!("another replica's checkpoint was accepted"),
+            Err(e) => e.to_string(),
+        };
+        assert!(
+            msg.contains("another replica") && msg.contains("seed 5"),
+            "{msg}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     /// Freezing needs sleeping: the config check names the field.
