@@ -1,6 +1,7 @@
 //! Sleeping changes no observable beyond its statistical error (issue 7): paired pile runs with
-//! sleeping off and on (default thresholds, [`crate::dem::sleep`]), the same seed for both runs
-//! of a pair, compared on what the paper measures:
+//! sleeping off and on (the default thresholds of [`crate::dem::sleep`], or the profile's
+//! `criterion` table to try others), the same seed for both runs of a pair, compared on what the
+//! paper measures:
 //! - **Fig. 4 setting** (H = 20, T = 2): alpha of the x_top spectrum (replica-averaged, fitted
 //!   over the profile's window; error: the fit's standard error);
 //! - **slope at T = 2** (the speed-vs-error experiment's small pile, where sleeping moved the
@@ -25,16 +26,21 @@
 //!
 //! Composition only: the physics is in [`crate::dem`], the statistics in [`crate::analysis`].
 
+use super::common::task_checkpoint_every;
 use super::common::{block_mean, block_stat, column_sum, mean_sem, FittedSpectrum, Pair, PileRun};
 use crate::analysis::{avalanche_runs, classify_active_window, fluctuation, Mode};
 use crate::dem::config::FeedPoint;
+use crate::dem::scene::Scene;
+use crate::dem::sleep::SleepConfig;
+use crate::dem::D2;
 use crate::experiment::{
     plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table, Task,
 };
-use crate::observe::{sample, slope_angles, OBSERVABLE_COLUMNS};
-use crate::simulate::{pile_cache_dir, prepared_scene_2d};
+use crate::observe::slope_angles;
+use crate::simulate::{pile_cache_dir, prepared_scene_2d, run_from, RunSource};
 use serde::Deserialize;
 use std::collections::BTreeMap;
+use std::path::Path;
 use std::sync::Mutex;
 
 /// The experiment.
@@ -100,6 +106,60 @@ struct SlowBlock {
     mode_threshold: f64,
 }
 
+/// The sleep criterion of the sleep-on runs (the `criterion` table; every field defaults to
+/// [`SleepConfig`]'s default, so an absent table means the default thresholds).
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+struct Criterion {
+    /// Still speed, for |v| and r |w| [sqrt(g d)]. Default 0.01 (`sleep.speed`).
+    speed: f64,
+    /// Still net force and torque / r [m_i g]. Default 0.1 (`sleep.force`).
+    force: f64,
+    /// Still time before sleeping [sqrt(d/g)]. Default 1.0 (`sleep.time`).
+    time: f64,
+    /// Net force on a boundary sleeper that wakes it [m_i g]. Default 0.3 (`sleep.wake_force`).
+    wake_force: f64,
+}
+
+impl Default for Criterion {
+    fn default() -> Self {
+        let d = SleepConfig::default();
+        Criterion {
+            speed: d.speed,
+            force: d.force,
+            time: d.time,
+            wake_force: d.wake_force,
+        }
+    }
+}
+
+impl Criterion {
+    /// The scene's sleep config with these thresholds (sleeping on).
+    fn config(self) -> SleepConfig {
+        SleepConfig {
+            enabled: true,
+            speed: self.speed,
+            force: self.force,
+            time: self.time,
+            wake_force: self.wake_force,
+            ..SleepConfig::default()
+        }
+    }
+
+    /// How the report names it.
+    fn describe(self) -> String {
+        let tag = if self == Criterion::default() {
+            "the default thresholds"
+        } else {
+            "thresholds not the default"
+        };
+        format!(
+            "{tag}: speed {}, force {}, time {}, wake_force {}",
+            self.speed, self.force, self.time, self.wake_force
+        )
+    }
+}
+
 /// Profile parameters (`experiments/sleep_effect.toml`).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -114,6 +174,9 @@ struct Params {
     slope: Setting,
     /// Slow feeding.
     slow: SlowBlock,
+    /// The sleep criterion of the sleep-on runs. Default: the default thresholds.
+    #[serde(default)]
+    criterion: Criterion,
 }
 
 /// What a task runs.
@@ -122,62 +185,62 @@ struct Job {
     run: PileRun,
     /// Sample the slope angles too.
     slopes: bool,
+    /// The sleep criterion if `run.sleep`.
+    criterion: Criterion,
 }
 
 /// Runs one pile: the prepared pile fed for the warm-up, then sampled (the observables of
-/// [`OBSERVABLE_COLUMNS`], the awake grains `n_moving` and, if asked, both flanks' slope angles
+/// [`crate::observe::OBSERVABLE_COLUMNS`], the awake grains `n_moving` and, if asked, both flanks' slope angles
 /// with a validity flag: an undefined slope is stored as 0 with `slope_valid` = 0). The same
-/// schedule as [`crate::simulate::run_2d`] without checkpoints (so the sleep-off series are
-/// those of the other experiments for the same config and seed).
-fn run_job(job: &Job, seed: u64) -> Result<Table, ExperimentError> {
-    let cfg = job.run.config(seed)?;
-    let wrap = |e| ExperimentError::wrap("pile run", e);
-    let mut scene = prepared_scene_2d(&cfg, &pile_cache_dir()).map_err(wrap)?;
-    if cfg.warmup > 0.0 {
-        scene.run(cfg.warmup, cfg.sample_dt, |_| {}).map_err(wrap)?;
+/// schedule as [`crate::simulate::run_2d`] (so the sleep-off series are those of the other
+/// experiments for the same config and seed), checkpointed in `resume` (the task's resume
+/// directory) like the other 2D pile tasks, so a killed task continues where it was.
+fn run_job(job: &Job, seed: u64, resume: &Path) -> Result<Table, ExperimentError> {
+    let mut cfg = job.run.config(seed)?;
+    if cfg.sleep.enabled {
+        cfg.sleep = job.criterion.config();
     }
-    let t0 = scene.world.t;
-    let n_obs = OBSERVABLE_COLUMNS.len();
+    cfg.checkpoint_every = Some(task_checkpoint_every(cfg.warmup, cfg.duration));
+    cfg.validate()
+        .map_err(|e| ExperimentError::wrap("sleep_effect profile, `criterion`", e))?;
     let width = cfg.width;
-    let mut rows: Vec<Vec<f64>> = Vec::new();
-    scene
-        .run(cfg.duration, cfg.sample_dt, |s| {
-            let mut row = sample(&s.world.grains, s.world.t - t0).values().to_vec();
-            let sl = &s.world.sleep;
-            row.push(if sl.enabled() {
-                sl.moving.len() as f64
-            } else {
-                s.mobile_count() as f64
-            });
-            if job.slopes {
-                let (l, r) = slope_angles(&s.world.grains, width);
-                let ok = l.is_finite() && r.is_finite();
-                row.extend([
-                    if ok { l } else { 0.0 },
-                    if ok { r } else { 0.0 },
-                    if ok { 1.0 } else { 0.0 },
-                ]);
-            }
-            rows.push(row);
-        })
-        .map_err(wrap)?;
-    let mut cols: Vec<(&str, &str)> = OBSERVABLE_COLUMNS.to_vec();
-    cols.push(("n_moving", "1"));
+    let cache = pile_cache_dir();
+    let start = || prepared_scene_2d(&cfg, &cache);
+    let mut extra_columns = vec![("n_moving", "1")];
     if job.slopes {
-        cols.extend([
+        extra_columns.extend([
             ("slope_left", "deg"),
             ("slope_right", "deg"),
             ("slope_valid", "1"),
         ]);
     }
-    debug_assert!(rows
-        .iter()
-        .all(|r| r.len() == cols.len() && r.len() > n_obs));
-    let mut table = Table::new();
-    for (k, (name, unit)) in cols.into_iter().enumerate() {
-        table = table.with(name, unit, rows.iter().map(|r| r[k]).collect());
-    }
-    Ok(table)
+    let extra = |s: &Scene<D2>| {
+        let sl = &s.world.sleep;
+        let mut row = vec![if sl.enabled() {
+            sl.moving.len() as f64
+        } else {
+            s.mobile_count() as f64
+        }];
+        if job.slopes {
+            let (l, r) = slope_angles(&s.world.grains, width);
+            let ok = l.is_finite() && r.is_finite();
+            row.extend([
+                if ok { l } else { 0.0 },
+                if ok { r } else { 0.0 },
+                if ok { 1.0 } else { 0.0 },
+            ]);
+        }
+        row
+    };
+    let source = RunSource {
+        start: &start,
+        rng_seed: cfg.seed,
+        extra_columns: &extra_columns,
+        extra: &extra,
+    };
+    Ok(run_from::<D2>(&cfg, &source, Some(resume))
+        .map_err(|e| ExperimentError::wrap("pile run", e))?
+        .series)
 }
 
 /// Sleeping off (index 0) or on (1).
@@ -211,6 +274,10 @@ impl Experiment for SleepEffect {
         if !(p.max_z.is_finite() && p.max_z > 0.0) {
             return Err(bad("max_z", format!("{} (allowed: > 0)", p.max_z)));
         }
+        p.criterion
+            .config()
+            .validate()
+            .map_err(|e| ExperimentError::wrap("sleep_effect profile, `criterion`", e))?;
         let s = &p.slow;
         if !s.widths.contains(&s.modes_width) {
             return Err(bad(
@@ -278,6 +345,7 @@ impl Experiment for SleepEffect {
                             Job {
                                 run: run.clone(),
                                 slopes: *slopes,
+                                criterion: p.criterion,
                             },
                         )
                         .keyed(format!("{point}/sleep={mode}/rep={r}"))
@@ -289,7 +357,7 @@ impl Experiment for SleepEffect {
         let walls: Mutex<BTreeMap<String, f64>> = Mutex::new(BTreeMap::new());
         let tables = ctx.run_tasks(tasks, |t| {
             let start = std::time::Instant::now();
-            let out = run_job(t.data, t.seed)?;
+            let out = run_job(t.data, t.seed, t.resume_dir)?;
             let wall = start.elapsed().as_secs_f64();
             walls
                 .lock()
@@ -564,8 +632,11 @@ impl Experiment for SleepEffect {
         )?;
 
         // Work ratios (deterministic) and wall times (this invocation only).
-        let mut summary =
-            String::from("# Sleeping off against on\n\nQuantities (index in comparison.csv):\n\n");
+        let mut summary = format!(
+            "# Sleeping off against on\n\nSleeping on: {}.\n\nQuantities (index in \
+             comparison.csv):\n\n",
+            p.criterion.describe()
+        );
         for (i, (q, unit, v)) in rows.iter().enumerate() {
             summary.push_str(&format!(
                 "{i}. {q} [{unit}]: off {:.4} +- {:.4}, on {:.4} +- {:.4}, on - off = {:.4} +- \
@@ -651,9 +722,10 @@ impl Experiment for SleepEffect {
         })?;
         ctx.write_svg("slow_feeding.svg", svg)?;
         doc.notes.push(format!(
-            "paired runs (same seed) with sleeping off and on; errors: fit standard error \
+            "paired runs (same seed) with sleeping off and on ({}); errors: fit standard error \
              (alpha), standard error over avalanches (T_a), over {nb} blocks per series (the \
              rest); a difference counts as no change within {} combined errors",
+            p.criterion.describe(),
             p.max_z
         ));
         ctx.write_result(&doc)?;
@@ -664,6 +736,29 @@ impl Experiment for SleepEffect {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The `criterion` table: absent, the default thresholds; given, its fields replace them
+    /// (the rest stay the default); an unknown key or a bad value is refused naming the field.
+    #[test]
+    fn criterion_table_sets_the_thresholds() {
+        let d = SleepConfig::default();
+        assert_eq!(
+            Criterion::default().config(),
+            SleepConfig { enabled: true, ..d }
+        );
+        let c: Criterion = toml::from_str("time = 0.5\nwake_force = 1.0").unwrap();
+        let cfg = c.config();
+        assert_eq!((cfg.time, cfg.wake_force), (0.5, 1.0));
+        assert_eq!((cfg.speed, cfg.force), (d.speed, d.force));
+        assert!(c.describe().contains("not the default"));
+        let bad = toml::from_str::<Criterion>("wake = 1.0")
+            .unwrap_err()
+            .to_string();
+        assert!(bad.contains("wake"), "{bad}");
+        let low: Criterion = toml::from_str("wake_force = 0.05").unwrap();
+        let msg = low.config().validate().unwrap_err().to_string();
+        assert!(msg.contains("sleep.wake_force"), "{msg}");
+    }
 
     /// The ci, quick and paper profiles of `experiments/sleep_effect.toml` all parse.
     #[test]
