@@ -47,14 +47,14 @@ pub fn permute_vec<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
 /// `permute`, `retain` and resets).
 pub trait SlotArrayOp {
     /// Applies the operation to one array (one element per slot).
-    fn apply<T: Copy>(&mut self, v: &mut Vec<T>);
+    fn apply<T: Copy + Default>(&mut self, v: &mut Vec<T>);
 }
 
 /// Reorders: slot k takes the element of slot `order[k]` ([`permute_vec`]).
 pub struct Permute<'a>(pub &'a [usize]);
 
 impl SlotArrayOp for Permute<'_> {
-    fn apply<T: Copy>(&mut self, v: &mut Vec<T>) {
+    fn apply<T: Copy + Default>(&mut self, v: &mut Vec<T>) {
         permute_vec(v, self.0);
     }
 }
@@ -63,10 +63,19 @@ impl SlotArrayOp for Permute<'_> {
 pub struct Retain<'a>(pub &'a [bool]);
 
 impl SlotArrayOp for Retain<'_> {
-    fn apply<T: Copy>(&mut self, v: &mut Vec<T>) {
+    fn apply<T: Copy + Default>(&mut self, v: &mut Vec<T>) {
         assert_eq!(v.len(), self.0.len(), "one keep flag per slot");
         let mut keep = self.0.iter();
         v.retain(|_| keep.next().copied().unwrap_or(false));
+    }
+}
+
+/// Appends one element, the type's default, to every array.
+pub struct PushDefault;
+
+impl SlotArrayOp for PushDefault {
+    fn apply<T: Copy + Default>(&mut self, v: &mut Vec<T>) {
+        v.push(T::default());
     }
 }
 
@@ -74,7 +83,7 @@ impl SlotArrayOp for Retain<'_> {
 pub struct Clear;
 
 impl SlotArrayOp for Clear {
-    fn apply<T: Copy>(&mut self, v: &mut Vec<T>) {
+    fn apply<T: Copy + Default>(&mut self, v: &mut Vec<T>) {
         v.clear();
     }
 }
@@ -130,27 +139,46 @@ impl<D: Dim> Grains<D> {
         diameter: f64,
         fixed: bool,
     ) -> usize {
-        let r = 0.5 * diameter;
-        let m = diameter * diameter * diameter;
-        self.x.push(x);
-        self.v.push(v);
-        self.w.push(w);
-        self.r.push(r);
-        self.m.push(m);
-        self.inv_m.push(if fixed { 0.0 } else { 1.0 / m });
-        self.inv_i
-            .push(if fixed { 0.0 } else { 1.0 / (0.4 * m * r * r) });
-        self.id.push(id);
-        self.f.push(D::Vector::zero());
-        self.tau.push(D::AngVector::zero());
-        self.n_contacts.push(0);
-        self.next_id = self.next_id.max(id + 1);
-        self.x.len() - 1
+        let radius = 0.5 * diameter;
+        let mass = diameter * diameter * diameter;
+        // The pattern names every field (as in `for_each_slot_array`), so a field added later
+        // does not compile until it is given its value here.
+        let Grains {
+            x: xs,
+            v: vs,
+            w: ws,
+            r,
+            m,
+            inv_m,
+            inv_i,
+            id: ids,
+            f,
+            tau,
+            n_contacts,
+            next_id,
+        } = self;
+        xs.push(x);
+        vs.push(v);
+        ws.push(w);
+        r.push(radius);
+        m.push(mass);
+        inv_m.push(if fixed { 0.0 } else { 1.0 / mass });
+        inv_i.push(if fixed {
+            0.0
+        } else {
+            1.0 / (0.4 * mass * radius * radius)
+        });
+        ids.push(id);
+        f.push(D::Vector::zero());
+        tau.push(D::AngVector::zero());
+        n_contacts.push(0);
+        *next_id = (*next_id).max(id + 1);
+        xs.len() - 1
     }
 
     /// Applies `op` to every per-slot array. The pattern names every field, so a field added
     /// later does not compile until it is placed here, and so in [`Grains::permute`] and
-    /// [`Grains::retain`] (adding to [`Grains::push`] is still by hand).
+    /// [`Grains::retain`] ([`Grains::push`] names every field in its own pattern).
     fn for_each_slot_array(&mut self, op: &mut impl SlotArrayOp) {
         let Grains {
             x,

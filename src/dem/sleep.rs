@@ -52,7 +52,7 @@
 
 use super::dim::{Dim, Linear};
 use super::error::DemError;
-use super::grain::{Clear, Grains, Permute, Retain, SlotArrayOp};
+use super::grain::{Clear, Grains, Permute, PushDefault, Retain, SlotArrayOp};
 use serde::{Deserialize, Serialize};
 
 /// The `[sleep]` section of a scene config.
@@ -237,19 +237,16 @@ impl SleepState {
 
     /// Appends a grain (awake).
     pub fn push(&mut self, fixed: bool) {
-        self.flag.push(if fixed { 0 } else { AWAKE });
-        self.asleep.push(false);
-        self.still.push(0.0);
-        self.frozen.push(false);
-        self.buried.push(0.0);
-        self.touches_awake.push(false);
-        self.wake.push(false);
+        self.for_each_slot_array(&mut PushDefault);
+        if let Some(flag) = self.flag.last_mut() {
+            *flag = if fixed { 0 } else { AWAKE };
+        }
     }
 
     /// Applies `op` to every per-slot array. The pattern names every field, so a field added
     /// later does not compile until it is placed here (a per-slot array) or skipped (`_`), and so
-    /// in [`SleepState::retain`], [`SleepState::permute`] and [`SleepState::reset`] (adding to
-    /// [`SleepState::push`] is still by hand).
+    /// in [`SleepState::retain`], [`SleepState::permute`], [`SleepState::reset`] and
+    /// [`SleepState::push`] (every array but `flag` starts at its default: awake, not still).
     fn for_each_slot_array(&mut self, op: &mut impl SlotArrayOp) {
         let SleepState {
             config: _,
