@@ -361,6 +361,16 @@ pub fn width_sweep(
         .collect())
 }
 
+/// Every value of every column of `t` as its bits, for tests that two runs gave the same table
+/// bit for bit (NaN included).
+#[cfg(test)]
+pub(crate) fn table_bits(t: &Table) -> Vec<Vec<u64>> {
+    t.columns
+        .iter()
+        .map(|c| c.values.iter().map(|v| v.to_bits()).collect())
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -428,15 +438,9 @@ mod tests {
             again.summary.resumed, 1,
             "resumed from the checkpoint left in place"
         );
-        let bits = |t: &Table| -> Vec<Vec<u64>> {
-            t.columns
-                .iter()
-                .map(|c| c.values.iter().map(|v| v.to_bits()).collect())
-                .collect()
-        };
         assert_eq!(plain.series.n_rows(), 30);
         for out in [&first, &again] {
-            assert_eq!(bits(&out.series), bits(&plain.series));
+            assert_eq!(table_bits(&out.series), table_bits(&plain.series));
             assert_eq!(out.grains.x, plain.grains.x);
             assert_eq!(out.grains.v, plain.grains.v);
         }

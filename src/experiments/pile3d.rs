@@ -168,25 +168,13 @@ impl Pile3dRun {
         extra: &[(&'static str, &'static str)],
         sample: impl Fn(&Scene<D3>) -> Vec<f64>,
     ) -> Result<(Table, Grains<D3>), ExperimentError> {
-        let out = self.run_output(seed, cache_dir, resume, extra, sample)?;
+        let every = task_checkpoint_every(self.warmup, self.duration);
+        let out = self.run_every(seed, cache_dir, resume.map(|r| (r, every)), extra, sample)?;
         Ok((out.series, out.grains))
     }
 
-    /// [`Pile3dRun::run_with`], returning the whole run output (its summary says how often it
-    /// resumed).
-    pub fn run_output(
-        &self,
-        seed: u64,
-        cache_dir: &Path,
-        resume: Option<&Path>,
-        extra: &[(&'static str, &'static str)],
-        sample: impl Fn(&Scene<D3>) -> Vec<f64>,
-    ) -> Result<RunOutput<D3>, ExperimentError> {
-        let every = task_checkpoint_every(self.warmup, self.duration);
-        self.run_every(seed, cache_dir, resume.map(|r| (r, every)), extra, sample)
-    }
-
-    /// [`Pile3dRun::run_output`] checkpointing every `resume.1` [sqrt(d/g)] in `resume.0`.
+    /// [`Pile3dRun::run_with`] checkpointing every `resume.1` [sqrt(d/g)] in `resume.0`, returning
+    /// the whole run output (its summary says how often it resumed).
     fn run_every(
         &self,
         seed: u64,
@@ -233,6 +221,7 @@ impl Pile3dRun {
 
 #[cfg(test)]
 mod tests {
+    use super::super::common::table_bits;
     use super::*;
 
     fn tiny() -> Pile3dRun {
@@ -310,12 +299,6 @@ mod tests {
             again.summary.resumed, 1,
             "resumed from the checkpoint left in place"
         );
-        let bits = |t: &Table| -> Vec<Vec<u64>> {
-            t.columns
-                .iter()
-                .map(|c| c.values.iter().map(|v| v.to_bits()).collect())
-                .collect()
-        };
         assert_eq!(plain.series.n_rows(), run.n_samples());
         assert!(plain
             .series
@@ -324,7 +307,7 @@ mod tests {
             .iter()
             .any(|&c| c > 0.0));
         for out in [&first, &again] {
-            assert_eq!(bits(&out.series), bits(&plain.series));
+            assert_eq!(table_bits(&out.series), table_bits(&plain.series));
             assert_eq!(out.grains.x, plain.grains.x);
             assert_eq!(out.grains.v, plain.grains.v);
         }
