@@ -256,7 +256,7 @@ pub struct Checkpoint<D: Dim> {
 /// then samples every `sample_dt` for `duration`. No checkpoints (see [`run_checkpointed`]).
 pub fn run<D: Observed>(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput<D>, DemError> {
     let start = || prepared_scene::<D>(cfg, cache_dir);
-    run_with::<D>(cfg, None, &RunSource::plain(cfg, &start))
+    run_from::<D>(cfg, &RunSource::plain(cfg, &start), None)
 }
 
 /// [`run`] with checkpoints in `out_dir/checkpoint/` every `cfg.checkpoint_every` (none if it is
@@ -268,7 +268,7 @@ pub fn run_checkpointed<D: Observed>(
     out_dir: &Path,
 ) -> Result<RunOutput<D>, DemError> {
     let start = || prepared_scene::<D>(cfg, cache_dir);
-    run_with::<D>(cfg, Some(out_dir), &RunSource::plain(cfg, &start))
+    run_from::<D>(cfg, &RunSource::plain(cfg, &start), Some(out_dir))
 }
 
 /// Where a run's first scene comes from and what it samples beyond `D`'s observables
@@ -296,19 +296,6 @@ impl<'a, D: Observed> RunSource<'a, D> {
             extra: &|_| Vec::new(),
         }
     }
-}
-
-/// [`run`] (`out_dir` None) or [`run_checkpointed`] (Some) from another first scene, with extra
-/// columns ([`RunSource`]): the 3D experiments re-seed a shared prepared pile per replica and
-/// sample more than the observables. With `out_dir`, checkpoints in `out_dir/checkpoint/` every
-/// `cfg.checkpoint_every` and resumes from one found there; the data are the same as an
-/// uninterrupted run's, bit for bit.
-pub fn run_from<D: Observed>(
-    cfg: &SceneConfig,
-    source: &RunSource<'_, D>,
-    out_dir: Option<&Path>,
-) -> Result<RunOutput<D>, DemError> {
-    run_with::<D>(cfg, out_dir, source)
 }
 
 /// A config with the fields that may differ between the attempts of one run cleared.
@@ -481,10 +468,15 @@ fn write_checkpoint<D: Observed>(
         .map_err(|e| werr(&path, e))
 }
 
-fn run_with<D: Observed>(
+/// [`run`] (`out_dir` None) or [`run_checkpointed`] (Some) from another first scene, with extra
+/// columns ([`RunSource`]): the 3D experiments re-seed a shared prepared pile per replica and
+/// sample more than the observables. With `out_dir`, checkpoints in `out_dir/checkpoint/` every
+/// `cfg.checkpoint_every` and resumes from one found there; the data are the same as an
+/// uninterrupted run's, bit for bit.
+pub fn run_from<D: Observed>(
     cfg: &SceneConfig,
-    out_dir: Option<&Path>,
     source: &RunSource<'_, D>,
+    out_dir: Option<&Path>,
 ) -> Result<RunOutput<D>, DemError> {
     cfg.validate()?;
     let start = Instant::now();
