@@ -12,6 +12,8 @@
 //! The vertical axis is the last one (y in 2D, z in 3D); gravity points along -e_vertical.
 
 use super::contact::{tangential_force_2d, tangential_force_3d, ContactParams};
+use super::force::SteadyBatch;
+use super::lanes::{Lanes2d, Lanes3d};
 use serde::{Deserialize, Serialize};
 use std::fmt::Debug;
 use std::ops::{Add, AddAssign, Mul, Neg, Sub, SubAssign};
@@ -137,6 +139,9 @@ pub trait Dim: Copy + Clone + Debug + Default + Send + Sync + 'static {
     type Vector: Linear;
     /// Spins and torques: a scalar (about z) in 2D, a vector in 3D.
     type AngVector: Linear;
+    /// How this dimension evaluates the contacts that persist from step to step (one by one, or
+    /// many at once in lanes): the same bits either way (see [`crate::dem::force::SteadyBatch`]).
+    type Steady: SteadyBatch<Self>;
     /// The tangential displacement Psi of a contact, in the contact's own tangent frame.
     type Tangent: Copy
         + Debug
@@ -199,6 +204,7 @@ impl Dim for D2 {
     const NAME: &'static str = "2d";
     type Vector = Vec2;
     type AngVector = f64;
+    type Steady = Lanes2d;
     /// Psi along t = e_z x n (the 2D rule stores one component).
     type Tangent = f64;
 
@@ -252,6 +258,7 @@ impl Dim for D3 {
     const NAME: &'static str = "3d";
     type Vector = Vec3;
     type AngVector = Vec3;
+    type Steady = Lanes3d;
     /// Psi as a vector in the contact plane [d]; its (t_1, t_2) components (the paper's record)
     /// are [`crate::dem::contact::psi_components`].
     type Tangent = Vec3;

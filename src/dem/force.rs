@@ -12,6 +12,12 @@
 //! momentum is conserved). This makes the restitution second order in dt instead of first. (Also shifting the positions
 //! by the displacement the onset force would have caused was tried and measured worse: the
 //! worst case over onset phases rose from 0.17% to 0.31% for two free 2D grains at t_c/40.)
+//!
+//! The pairs are done in two passes: the first finds the contacts in list order and computes each
+//! one's force (a new contact at once, with its onset correction; the steady ones, touching since
+//! the last step, queued in the dimension's [`SteadyBatch`], which evaluates many at once in SIMD
+//! lanes, [`crate::dem::lanes`]); the second adds the forces to the grains in list order, so
+//! every sum is the one a single pass would make, bit for bit.
 //! This module knows the contact law's interface, not the integrator's or the neighbour search's
 //! insides.
 
@@ -36,6 +42,13 @@ pub struct Work<D: Dim> {
 
     /// Slots that received an onset correction this step.
     pub onset: Vec<u32>,
+
+    /// The grains (i, j) of every pair in contact this step, in list order.
+    contacts: Vec<(u32, u32)>,
+    /// Per contact (same order): the force on i [m g] and n x F_t [m g].
+    pair_out: PairOut<D>,
+    /// The dimension's batch of steady contacts (see [`SteadyBatch`]).
+    steady: D::Steady,
 }
 
 impl<D: Dim> Work<D> {
@@ -57,7 +70,117 @@ impl<D: Dim> Work<D> {
     }
 }
 
+/// The force on grain i of every pair in contact this step, in list order.
+#[derive(Clone, Debug, Default)]
+pub struct PairOut<D: Dim> {
+    /// Force on i [m g] (on j: its negative).
+    pub force: Vec<D::Vector>,
+    /// The torque per unit lever arm n x F_t [m g] (times r_i on i, r_j on j).
+    pub n_cross_ft: Vec<D::AngVector>,
+}
+
+/// One touching contact that was touching at the last evaluation too (a steady contact: no onset
+/// correction), as the pair pass found it. A batch evaluates it with [`steady_contact`]'s
+/// arithmetic.
+#[derive(Clone, Copy, Debug)]
+pub struct SteadyPair<D: Dim> {
+    /// The pair's index in the neighbour list (where its history is).
+    pub k: usize,
+    /// Its index among this step's contacts (where its force goes in [`PairOut`]).
+    pub c: usize,
+    /// x_j - x_i [d].
+    pub d: D::Vector,
+    /// |x_j - x_i|^2 [d^2], as the touching test computed it.
+    pub dist2: f64,
+    /// Radii [d].
+    pub ri: f64,
+    pub rj: f64,
+    /// Predicted velocities [sqrt(g d)].
+    pub vpi: D::Vector,
+    pub vpj: D::Vector,
+    /// Predicted angular velocities [sqrt(g/d)].
+    pub wpi: D::AngVector,
+    pub wpj: D::AngVector,
+}
+
+/// How a dimension evaluates its steady contacts: queued and evaluated many at once
+/// ([`crate::dem::lanes`]: [`crate::dem::lanes::Lanes2d`], [`crate::dem::lanes::Lanes3d`]). Every
+/// contact gets exactly the IEEE operations of [`steady_contact`], so the forces are the same bits
+/// as evaluating them one by one; they are summed afterwards, in list order, by the second pass of
+/// [`evaluate`].
+pub trait SteadyBatch<D: Dim>: Clone + std::fmt::Debug + Default + Send + Sync {
+    /// Takes one steady contact; writes its force into `out` (at `pair.c`) and its new history
+    /// into `states[pair.k]`, now or at the next [`SteadyBatch::flush`].
+    fn push(
+        &mut self,
+        p: &ContactParams,
+        dt: f64,
+        pair: SteadyPair<D>,
+        states: &mut [PairState<D>],
+        out: &mut PairOut<D>,
+    );
+    /// Evaluates every queued contact.
+    fn flush(
+        &mut self,
+        p: &ContactParams,
+        dt: f64,
+        states: &mut [PairState<D>],
+        out: &mut PairOut<D>,
+    );
+}
+
+/// The contact of a listed pair (i, j) from what the pair pass found: the unit normal, the slip
+/// velocity of i's contact point relative to j's and the law ([`contact`]).
+#[inline(always)]
+fn pair_contact<D: Dim>(
+    p: &ContactParams,
+    dt: f64,
+    pair: &SteadyPair<D>,
+    state: &mut PairState<D>,
+) -> ContactOut<D> {
+    let dist = pair.dist2.sqrt();
+    let nrm = pair.d * (1.0 / dist);
+    let v_rel = (pair.vpi + D::spin_velocity(pair.wpi, nrm * pair.ri))
+        - (pair.vpj + D::spin_velocity(pair.wpj, nrm * (-pair.rj)));
+    contact(
+        p,
+        dt,
+        nrm,
+        (pair.ri + pair.rj) - dist,
+        v_rel,
+        pair.wpi + pair.wpj,
+        state,
+    )
+}
+
+/// A steady contact's force on i and n x F_t: the reference every [`SteadyBatch`] must equal bit
+/// for bit.
+#[inline(always)]
+pub fn steady_contact<D: Dim>(
+    p: &ContactParams,
+    dt: f64,
+    pair: &SteadyPair<D>,
+    state: &mut PairState<D>,
+) -> SteadyOut<D> {
+    debug_assert!(state.touching);
+    let c = pair_contact(p, dt, pair, state);
+    SteadyOut {
+        force: c.force,
+        n_cross_ft: c.n_cross_ft,
+    }
+}
+
+/// What a steady contact exerts on grain i.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SteadyOut<D: Dim> {
+    /// Force [m g].
+    pub force: D::Vector,
+    /// n x F_t [m g].
+    pub n_cross_ft: D::AngVector,
+}
+
 /// The corrections for a contact that began inside the step (see the module doc).
+#[derive(Clone, Copy, Debug)]
 struct Onset<D: Dim> {
     /// Impulse [m sqrt(g d)].
     dj: D::Vector,
@@ -173,37 +296,39 @@ pub fn evaluate<D: Dim>(
     let flag = &sleep.flag[..n];
     let touches_awake = &mut sleep.touches_awake[..n];
     let wake = &mut sleep.wake[..n];
-    let (vp, wp) = (&work.vp[..n], &work.wp[..n]);
+    let Work {
+        vp,
+        wp,
+        dj: work_dj,
+        dl: work_dl,
+        onset: work_onset,
+        contacts,
+        pair_out,
+        steady,
+    } = work;
+    let (vp, wp) = (&vp[..n], &wp[..n]);
 
-    let (row_start, all_partners, all_states) =
-        (&nl.start[..n + 1], &nl.partner[..], &mut nl.state[..]);
-    // Every partner of row i is a later slot (j > i), so while row i is evaluated nothing else
-    // touches grain i's sums: in 3D they are kept in locals (fi, taui, nci) and stored at the
-    // row's end. The additions are the same, in the same order, as adding into the arrays
-    // directly, which 2D does (measured with callgrind: the locals save 2.4% of the 3D step's
-    // instructions and cost 2D 8%, through register pressure).
-    let local = D::D == 3;
+    let (row_start, all_partners) = (&nl.start[..n + 1], &nl.partner[..]);
+    let states = &mut nl.state[..];
+    contacts.clear();
+
+    // First pass, in list order: which pairs touch; the contact counts and the onset corrections
+    // (nothing else adds to those); the force of each contact (a new one at once, a steady one
+    // through the dimension's batch) into `pair_out`; the sleep bookkeeping (flags only).
     for i in 0..n {
         let xi = x[i];
         let ri = r[i];
         let flag_i = flag[i];
         let (vpi, wpi) = (vp[i], wp[i]);
-        let (mut fi, mut taui, mut nci) = (f[i], tau[i], nc[i]);
         let (start, end) = (row_start[i] as usize, row_start[i + 1] as usize);
-        let partners = &all_partners[start..end];
-        let states = &mut all_states[start..end];
-        for (&j, state) in partners.iter().zip(states.iter_mut()) {
-            let j = j as usize;
+        for k in start..end {
+            let j = all_partners[k] as usize;
             debug_assert!(j > i, "partner {j} of row {i} is not a later slot");
             let flag_j = flag[j];
             if flag_i | flag_j == 0 {
                 // Both asleep (or one fixed), neither on the boundary: frozen contact.
-                if state.touching {
-                    if local {
-                        nci += 1;
-                    } else {
-                        nc[i] += 1;
-                    }
+                if states[k].touching {
+                    nc[i] += 1;
                     nc[j] += 1;
                 }
                 continue;
@@ -212,6 +337,7 @@ pub fn evaluate<D: Dim>(
             let dist2 = d.norm2();
             let rj = r[j];
             let rs = ri + rj;
+            let state = &mut states[k];
             let was_touching = state.touching;
             if dist2 >= rs * rs {
                 state.touching = false;
@@ -220,41 +346,57 @@ pub fn evaluate<D: Dim>(
                 }
                 continue;
             }
-            let dist = dist2.sqrt();
-            let nrm = d * (1.0 / dist);
-            let v_rel = (vpi + D::spin_velocity(wpi, nrm * ri))
-                - (vp[j] + D::spin_velocity(wp[j], nrm * (-rj)));
-            let out = contact(p, dt, nrm, rs - dist, v_rel, wpi + wp[j], state);
-            if local {
-                fi += out.force;
-                taui += out.n_cross_ft * ri;
-                nci += 1;
-            } else {
-                f[i] += out.force;
-                tau[i] += out.n_cross_ft * ri;
-                nc[i] += 1;
-            }
-            f[j] -= out.force;
-            tau[j] += out.n_cross_ft * rj;
+            nc[i] += 1;
             nc[j] += 1;
             if sleeping && (flag_i ^ flag_j) & AWAKE != 0 {
                 sleep_touch(touches_awake, wake, flag_i, flag_j, i, j, was_touching);
             }
-            if let Some(o) = out.onset {
-                work.dj[i] += o.dj;
-                work.dj[j] -= o.dj;
-                work.dl[i] += o.dl * ri;
-                work.dl[j] += o.dl * rj;
-
-                work.onset.push(i as u32);
-                work.onset.push(j as u32);
+            let c = contacts.len();
+            contacts.push((i as u32, j as u32));
+            if pair_out.force.len() == c {
+                pair_out.force.push(D::Vector::zero());
+                pair_out.n_cross_ft.push(D::AngVector::zero());
+            }
+            let pair = SteadyPair {
+                k,
+                c,
+                d,
+                dist2,
+                ri,
+                rj,
+                vpi,
+                vpj: vp[j],
+                wpi,
+                wpj: wp[j],
+            };
+            if was_touching {
+                steady.push(p, dt, pair, states, pair_out);
+            } else {
+                let out = pair_contact(p, dt, &pair, state);
+                pair_out.force[c] = out.force;
+                pair_out.n_cross_ft[c] = out.n_cross_ft;
+                let o = out.onset.expect("a new contact has an onset correction");
+                work_dj[i] += o.dj;
+                work_dj[j] -= o.dj;
+                work_dl[i] += o.dl * ri;
+                work_dl[j] += o.dl * rj;
+                work_onset.push(i as u32);
+                work_onset.push(j as u32);
             }
         }
-        if local {
-            f[i] = fi;
-            tau[i] = taui;
-            nc[i] = nci;
-        }
+    }
+    steady.flush(p, dt, states, pair_out);
+
+    // Second pass: the force sums, contact by contact in list order (the order of a single pass,
+    // so the same bits however the first pass evaluated the contacts).
+    let used = contacts.len();
+    let (pair_force, pair_ncf) = (&pair_out.force[..used], &pair_out.n_cross_ft[..used]);
+    for ((&(i, j), &force), &ncf) in contacts.iter().zip(pair_force).zip(pair_ncf) {
+        let (i, j) = (i as usize, j as usize);
+        f[i] += force;
+        tau[i] += ncf * r[i];
+        f[j] -= force;
+        tau[j] += ncf * r[j];
     }
 
     for (w, wall) in walls.iter().enumerate() {
@@ -283,10 +425,10 @@ pub fn evaluate<D: Dim>(
             tau[i] += out.n_cross_ft * ri;
             nc[i] += 1;
             if let Some(o) = out.onset {
-                work.dj[i] += o.dj;
-                work.dl[i] += o.dl * ri;
+                work_dj[i] += o.dj;
+                work_dl[i] += o.dl * ri;
 
-                work.onset.push(i as u32);
+                work_onset.push(i as u32);
             }
         }
     }

@@ -15,6 +15,7 @@ pub mod error;
 pub mod force;
 pub mod grain;
 pub mod integrate;
+pub mod lanes;
 pub mod neighbor;
 pub mod scene;
 pub mod sleep;

@@ -1,0 +1,643 @@
+//! The 2D steady contacts evaluated many at once: a batch of up to [`LANES_BATCH`] contacts kept
+//! as a structure of arrays and run through one branch-free loop, which the compiler turns into
+//! SSE2 code working on two contacts per instruction (x86-64's baseline; elsewhere, or if it does
+//! not vectorize, the same loop runs one contact at a time).
+//!
+//! Every lane does exactly the IEEE operations of the scalar path
+//! ([`crate::dem::force::steady_contact`] for [`D2`]: the unit normal, the slip velocity, eq. 1-5
+//! with the 2D tangential rule of [`crate::dem::contact::tangential_force_2d`]), in the same order
+//! and with the same roundings; the branches become selects, both sides computed. Packed and
+//! scalar SSE2 arithmetic round alike (IEEE binary64, round to nearest), so the forces are the same
+//! bits as the one-by-one evaluation; the test below checks that on random contacts of every
+//! branch, and `bench fingerprint` on whole runs. The forces are summed afterwards in list order
+//! by [`crate::dem::force::evaluate`].
+
+use super::contact::ContactParams;
+use super::dim::{Vec2, Vec3, D2, D3};
+use super::force::{PairOut, SteadyBatch, SteadyPair};
+use super::neighbor::PairState;
+
+/// Contacts per batch: enough that the loop's set-up is paid rarely, few enough that the arrays
+/// (18 of 8 bytes per contact, 9.2 kB) stay in the first-level cache.
+pub const LANES_BATCH: usize = 64;
+
+/// A batch of queued 2D steady contacts, one array per input and output.
+#[derive(Clone, Debug)]
+pub struct Lanes2d {
+    len: usize,
+    /// The pairs' indices in the neighbour list (their histories) and among the contacts (their
+    /// forces).
+    k: [usize; LANES_BATCH],
+    c: [usize; LANES_BATCH],
+    /// x_j - x_i [d].
+    dx: [f64; LANES_BATCH],
+    dy: [f64; LANES_BATCH],
+    /// |x_j - x_i|^2 [d^2].
+    dist2: [f64; LANES_BATCH],
+    /// Radii [d].
+    ri: [f64; LANES_BATCH],
+    rj: [f64; LANES_BATCH],
+    /// Predicted velocities [sqrt(g d)] and spins [sqrt(g/d)].
+    vix: [f64; LANES_BATCH],
+    viy: [f64; LANES_BATCH],
+    vjx: [f64; LANES_BATCH],
+    vjy: [f64; LANES_BATCH],
+    wi: [f64; LANES_BATCH],
+    wj: [f64; LANES_BATCH],
+    /// The tangential displacement Psi [d]: in before, out after.
+    psi: [f64; LANES_BATCH],
+    /// Outputs: the force on i [m g] and n x F_t [m g].
+    fx: [f64; LANES_BATCH],
+    fy: [f64; LANES_BATCH],
+    ncf: [f64; LANES_BATCH],
+}
+
+impl Default for Lanes2d {
+    fn default() -> Self {
+        let z = [0.0; LANES_BATCH];
+        Lanes2d {
+            len: 0,
+            k: [0; LANES_BATCH],
+            c: [0; LANES_BATCH],
+            dx: z,
+            dy: z,
+            dist2: z,
+            ri: z,
+            rj: z,
+            vix: z,
+            viy: z,
+            vjx: z,
+            vjy: z,
+            wi: z,
+            wj: z,
+            psi: z,
+            fx: z,
+            fy: z,
+            ncf: z,
+        }
+    }
+}
+
+impl Lanes2d {
+    /// Runs the queued contacts: the arithmetic of `force::steady_contact::<D2>` lane by lane
+    /// (the comments name the scalar expressions each line repeats).
+    #[inline(never)]
+    fn run(&mut self, p: &ContactParams, dt: f64) {
+        let n = self.len;
+        let (neg_k_n, eta_n, neg_k_t, k_t, mu) = (-p.k_n, p.eta_n, -p.k_t, p.k_t, p.mu);
+        let (dx, dy, dist2) = (&self.dx[..n], &self.dy[..n], &self.dist2[..n]);
+        let (ri, rj, wi, wj) = (&self.ri[..n], &self.rj[..n], &self.wi[..n], &self.wj[..n]);
+        let (vix, viy, vjx, vjy) = (
+            &self.vix[..n],
+            &self.viy[..n],
+            &self.vjx[..n],
+            &self.vjy[..n],
+        );
+        let psi = &mut self.psi[..n];
+        let (fx, fy, ncf) = (&mut self.fx[..n], &mut self.fy[..n], &mut self.ncf[..n]);
+        for l in 0..n {
+            // pair_contact: dist, nrm = d * (1 / dist).
+            let dist = dist2[l].sqrt();
+            let inv = 1.0 / dist;
+            let (nx, ny) = (dx[l] * inv, dy[l] * inv);
+            // v_rel = (vp_i + spin_velocity(w_i, n r_i)) - (vp_j + spin_velocity(w_j, n (-r_j))),
+            // spin_velocity(w, r) = (-w r_y, w r_x).
+            let (rix, riy) = (nx * ri[l], ny * ri[l]);
+            let neg_rj = -rj[l];
+            let (rjx, rjy) = (nx * neg_rj, ny * neg_rj);
+            let ax = vix[l] + -wi[l] * riy;
+            let ay = viy[l] + wi[l] * rix;
+            let bx = vjx[l] + -wj[l] * rjy;
+            let by = vjy[l] + wj[l] * rjx;
+            let (vrx, vry) = (ax - bx, ay - by);
+            let overlap = (ri[l] + rj[l]) - dist;
+            // contact: v_n = v_rel . n (Linear::dot starts from 0.0), v_t = v_rel - n v_n.
+            let v_n = 0.0 + vrx * nx + vry * ny;
+            let (vtx, vty) = (vrx - nx * v_n, vry - ny * v_n);
+            // normal_force: min(-k_n X - eta_n v_n, 0).
+            let f = neg_k_n * overlap - eta_n * v_n;
+            let f_n = if f < 0.0 { f } else { 0.0 };
+            // D2::tangential: t = (-n_y, n_x), the slip along t, tangential_force_2d.
+            let v_t = 0.0 + vtx * -ny + vty * nx;
+            let psi_old = psi[l];
+            let trial_psi = psi_old + v_t * dt;
+            let trial = neg_k_t * trial_psi;
+            let bound = mu * f_n.abs();
+            let stick = trial.abs() < bound;
+            let capped = k_t * psi_old.abs() > bound;
+            let psi_capped = 1.0f64.copysign(psi_old) * bound / k_t;
+            let psi_slide = if capped { psi_capped } else { psi_old };
+            let force_slide = if trial == 0.0 {
+                0.0
+            } else {
+                bound.copysign(trial)
+            };
+            psi[l] = if stick { trial_psi } else { psi_slide };
+            let s = if stick { trial } else { force_slide };
+            // f_t = t s; force = n f_n + f_t; n x F_t = n_x f_t,y - n_y f_t,x.
+            let (ftx, fty) = (-ny * s, nx * s);
+            fx[l] = nx * f_n + ftx;
+            fy[l] = ny * f_n + fty;
+            ncf[l] = nx * fty - ny * ftx;
+        }
+    }
+}
+
+impl SteadyBatch<D2> for Lanes2d {
+    #[inline(always)]
+    fn push(
+        &mut self,
+        p: &ContactParams,
+        dt: f64,
+        pair: SteadyPair<D2>,
+        states: &mut [PairState<D2>],
+        out: &mut PairOut<D2>,
+    ) {
+        let l = self.len;
+        self.k[l] = pair.k;
+        self.c[l] = pair.c;
+        self.dx[l] = pair.d.x;
+        self.dy[l] = pair.d.y;
+        self.dist2[l] = pair.dist2;
+        self.ri[l] = pair.ri;
+        self.rj[l] = pair.rj;
+        self.vix[l] = pair.vpi.x;
+        self.viy[l] = pair.vpi.y;
+        self.vjx[l] = pair.vpj.x;
+        self.vjy[l] = pair.vpj.y;
+        self.wi[l] = pair.wpi;
+        self.wj[l] = pair.wpj;
+        self.psi[l] = states[pair.k].psi;
+        self.len = l + 1;
+        if self.len == LANES_BATCH {
+            self.flush(p, dt, states, out);
+        }
+    }
+
+    fn flush(
+        &mut self,
+        p: &ContactParams,
+        dt: f64,
+        states: &mut [PairState<D2>],
+        out: &mut PairOut<D2>,
+    ) {
+        let n = self.len;
+        if n == 0 {
+            return;
+        }
+        self.run(p, dt);
+        for l in 0..n {
+            let (k, c) = (self.k[l], self.c[l]);
+            states[k].psi = self.psi[l];
+            out.force[c] = Vec2::new(self.fx[l], self.fy[l]);
+            out.n_cross_ft[c] = self.ncf[l];
+        }
+        self.len = 0;
+    }
+}
+
+/// A batch of queued 3D steady contacts, one array per input and output component.
+#[derive(Clone, Debug)]
+pub struct Lanes3d {
+    len: usize,
+    /// The pairs' indices in the neighbour list and among the contacts.
+    k: [usize; LANES_BATCH],
+    c: [usize; LANES_BATCH],
+    /// x_j - x_i [d] and its square length [d^2].
+    d: [[f64; LANES_BATCH]; 3],
+    dist2: [f64; LANES_BATCH],
+    /// Radii [d].
+    ri: [f64; LANES_BATCH],
+    rj: [f64; LANES_BATCH],
+    /// Predicted velocities [sqrt(g d)] and angular velocities [sqrt(g/d)].
+    vi: [[f64; LANES_BATCH]; 3],
+    vj: [[f64; LANES_BATCH]; 3],
+    wi: [[f64; LANES_BATCH]; 3],
+    wj: [[f64; LANES_BATCH]; 3],
+    /// Psi [d]: in before, out after.
+    psi: [[f64; LANES_BATCH]; 3],
+    /// Outputs: the force on i [m g] and n x F_t [m g].
+    f: [[f64; LANES_BATCH]; 3],
+    ncf: [[f64; LANES_BATCH]; 3],
+}
+
+impl Default for Lanes3d {
+    fn default() -> Self {
+        let z = [0.0; LANES_BATCH];
+        let z3 = [z; 3];
+        Lanes3d {
+            len: 0,
+            k: [0; LANES_BATCH],
+            c: [0; LANES_BATCH],
+            d: z3,
+            dist2: z,
+            ri: z,
+            rj: z,
+            vi: z3,
+            vj: z3,
+            wi: z3,
+            wj: z3,
+            psi: z3,
+            f: z3,
+            ncf: z3,
+        }
+    }
+}
+
+impl Lanes3d {
+    /// Runs the queued contacts: the arithmetic of `force::steady_contact::<D3>` (with
+    /// `contact::tangential_force_3d` and `contact::transport_psi`) lane by lane. The scalar rule
+    /// skips two square roots where [`surely_below`](crate::dem::contact) proves the comparison
+    /// they feed; here both are always taken and compared, which by that proof gives the same
+    /// outcome, so the same bits.
+    #[inline(never)]
+    fn run(&mut self, p: &ContactParams, dt: f64) {
+        let n = self.len;
+        let (neg_k_n, eta_n, neg_k_t, k_t, mu, eta_t) =
+            (-p.k_n, p.eta_n, -p.k_t, p.k_t, p.mu, p.eta_t);
+        let [dx, dy, dz] = &self.d;
+        let [vix, viy, viz] = &self.vi;
+        let [vjx, vjy, vjz] = &self.vj;
+        let [wix, wiy, wiz] = &self.wi;
+        let [wjx, wjy, wjz] = &self.wj;
+        let (dist2, ri, rj) = (&self.dist2, &self.ri, &self.rj);
+        let [psx, psy, psz] = &mut self.psi;
+        let [fx, fy, fz] = &mut self.f;
+        let [cx, cy, cz] = &mut self.ncf;
+        for l in 0..n {
+            // pair_contact: n = d * (1 / dist).
+            let dist = dist2[l].sqrt();
+            let inv = 1.0 / dist;
+            let (nx, ny, nz) = (dx[l] * inv, dy[l] * inv, dz[l] * inv);
+            // v_rel = (v_i + w_i x (n r_i)) - (v_j + w_j x (n (-r_j))); a x b =
+            // (a_y b_z - a_z b_y, a_z b_x - a_x b_z, a_x b_y - a_y b_x).
+            let (rix, riy, riz) = (nx * ri[l], ny * ri[l], nz * ri[l]);
+            let neg_rj = -rj[l];
+            let (rjx, rjy, rjz) = (nx * neg_rj, ny * neg_rj, nz * neg_rj);
+            let ax = vix[l] + (wiy[l] * riz - wiz[l] * riy);
+            let ay = viy[l] + (wiz[l] * rix - wix[l] * riz);
+            let az = viz[l] + (wix[l] * riy - wiy[l] * rix);
+            let bx = vjx[l] + (wjy[l] * rjz - wjz[l] * rjy);
+            let by = vjy[l] + (wjz[l] * rjx - wjx[l] * rjz);
+            let bz = vjz[l] + (wjx[l] * rjy - wjy[l] * rjx);
+            let (vrx, vry, vrz) = (ax - bx, ay - by, az - bz);
+            let overlap = (ri[l] + rj[l]) - dist;
+            let (ssx, ssy, ssz) = (wix[l] + wjx[l], wiy[l] + wjy[l], wiz[l] + wjz[l]);
+            // contact: v_n = v_rel . n, v_t = v_rel - n v_n, F_n = min(-k_n X - eta_n v_n, 0).
+            let v_n = 0.0 + vrx * nx + vry * ny + vrz * nz;
+            let (vtx, vty, vtz) = (vrx - nx * v_n, vry - ny * v_n, vrz - nz * v_n);
+            let f = neg_k_n * overlap - eta_n * v_n;
+            let f_n = if f < 0.0 { f } else { 0.0 };
+            // tangential_force_3d, 1: transport_psi with twist = 0.5 (spin_sum . n) dt.
+            let twist = 0.5 * (0.0 + ssx * nx + ssy * ny + ssz * nz) * dt;
+            let (px, py, pz) = (psx[l], psy[l], psz[l]);
+            let len2 = 0.0 + px * px + py * py + pz * pz;
+            let tx = px + (ny * pz - nz * py) * twist;
+            let ty = py + (nz * px - nx * pz) * twist;
+            let tz = pz + (nx * py - ny * px) * twist;
+            let tn = 0.0 + tx * nx + ty * ny + tz * nz;
+            let (qx, qy, qz) = (tx - nx * tn, ty - ny * tn, tz - nz * tn);
+            let p2 = 0.0 + qx * qx + qy * qy + qz * qz;
+            let scale = (len2 / p2).sqrt();
+            // len2 = 0: Psi as it is; p2 = 0: dropped; else the projection rescaled.
+            let (keep_psi, drop_psi) = (len2 == 0.0, p2 == 0.0);
+            let moved = |p: f64, q: f64| {
+                if keep_psi {
+                    p
+                } else if drop_psi {
+                    0.0
+                } else {
+                    q * scale
+                }
+            };
+            // 2: accumulate; 3: cap the spring at the Coulomb bound.
+            let sx = moved(px, qx) + vtx * dt;
+            let sy = moved(py, qy) + vty * dt;
+            let sz = moved(pz, qz) + vtz * dt;
+            let bound = mu * f_n.abs();
+            let s2 = 0.0 + sx * sx + sy * sy + sz * sz;
+            let spring = k_t * s2.sqrt();
+            // if spring > bound: Psi *= bound / spring if bound > 0, else Psi = 0.
+            let (over, positive, cut) = (spring > bound, bound > 0.0, bound / spring);
+            let capped = |s: f64| {
+                if !over {
+                    s
+                } else if positive {
+                    s * cut
+                } else {
+                    0.0
+                }
+            };
+            let (sx, sy, sz) = (capped(sx), capped(sy), capped(sz));
+            // dt = 0 (the refresh after a load) leaves the record as it was.
+            let advance = dt > 0.0;
+            psx[l] = if advance { sx } else { px };
+            psy[l] = if advance { sy } else { py };
+            psz[l] = if advance { sz } else { pz };
+            // 4: F~_t = -k_t Psi - eta_t v_t, capped at mu |F_n|.
+            let (gx, gy, gz) = (
+                sx * neg_k_t - vtx * eta_t,
+                sy * neg_k_t - vty * eta_t,
+                sz * neg_k_t - vtz * eta_t,
+            );
+            let mag = (0.0 + gx * gx + gy * gy + gz * gz).sqrt();
+            let slide = bound / mag;
+            let within = mag <= bound;
+            let (ftx, fty, ftz) = (
+                if within { gx } else { gx * slide },
+                if within { gy } else { gy * slide },
+                if within { gz } else { gz * slide },
+            );
+            // force = n F_n + F_t; n x F_t.
+            fx[l] = nx * f_n + ftx;
+            fy[l] = ny * f_n + fty;
+            fz[l] = nz * f_n + ftz;
+            cx[l] = ny * ftz - nz * fty;
+            cy[l] = nz * ftx - nx * ftz;
+            cz[l] = nx * fty - ny * ftx;
+        }
+    }
+}
+
+impl SteadyBatch<D3> for Lanes3d {
+    #[inline(always)]
+    fn push(
+        &mut self,
+        p: &ContactParams,
+        dt: f64,
+        pair: SteadyPair<D3>,
+        states: &mut [PairState<D3>],
+        out: &mut PairOut<D3>,
+    ) {
+        let l = self.len;
+        self.k[l] = pair.k;
+        self.c[l] = pair.c;
+        let put = |a: &mut [[f64; LANES_BATCH]; 3], v: Vec3| {
+            (a[0][l], a[1][l], a[2][l]) = (v.x, v.y, v.z);
+        };
+        put(&mut self.d, pair.d);
+        put(&mut self.vi, pair.vpi);
+        put(&mut self.vj, pair.vpj);
+        put(&mut self.wi, pair.wpi);
+        put(&mut self.wj, pair.wpj);
+        put(&mut self.psi, states[pair.k].psi);
+        self.dist2[l] = pair.dist2;
+        self.ri[l] = pair.ri;
+        self.rj[l] = pair.rj;
+        self.len = l + 1;
+        if self.len == LANES_BATCH {
+            self.flush(p, dt, states, out);
+        }
+    }
+
+    fn flush(
+        &mut self,
+        p: &ContactParams,
+        dt: f64,
+        states: &mut [PairState<D3>],
+        out: &mut PairOut<D3>,
+    ) {
+        let n = self.len;
+        if n == 0 {
+            return;
+        }
+        self.run(p, dt);
+        let get = |a: &[[f64; LANES_BATCH]; 3], l: usize| Vec3::new(a[0][l], a[1][l], a[2][l]);
+        for l in 0..n {
+            let (k, c) = (self.k[l], self.c[l]);
+            states[k].psi = get(&self.psi, l);
+            out.force[c] = get(&self.f, l);
+            out.n_cross_ft[c] = get(&self.ncf, l);
+        }
+        self.len = 0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::contact::normal_force;
+    use crate::dem::force::steady_contact;
+    use crate::dem::{Dim, Linear};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Batch sizes checked: one lane, a pair, an odd tail, around one and two full batches.
+    const TOTALS: [usize; 8] = [1, 2, 3, 63, 64, 65, 127, 128];
+
+    /// A random number in (-scale, scale), or exactly 0.0 or -0.0 (one in four).
+    fn pick(rng: &mut ChaCha8Rng, scale: f64) -> f64 {
+        match rng.random_range(0..8) {
+            0 => 0.0,
+            1 => -0.0,
+            _ => rng.random_range(-scale..scale),
+        }
+    }
+
+    /// Evaluates `pairs` (each with its Psi) through the batch `B` and one by one through
+    /// [`steady_contact`], and checks forces, n x F_t and the new Psi are the same bits (the
+    /// `Debug` text of an f64 is its shortest round-trip form: equal text, equal bits, -0.0 told
+    /// from 0.0).
+    fn check_batch<D: Dim, B: SteadyBatch<D>>(
+        p: &ContactParams,
+        dt: f64,
+        pairs: &[(SteadyPair<D>, D::Tangent)],
+    ) {
+        let state = |psi: D::Tangent| PairState::<D> {
+            psi,
+            touching: true,
+        };
+        let mut want_states: Vec<_> = pairs.iter().map(|&(_, psi)| state(psi)).collect();
+        let want: Vec<_> = pairs
+            .iter()
+            .zip(&mut want_states)
+            .map(|((pair, _), s)| steady_contact(p, dt, pair, s))
+            .collect();
+        let mut states: Vec<_> = pairs.iter().map(|&(_, psi)| state(psi)).collect();
+        let mut out = PairOut::<D> {
+            force: vec![D::Vector::zero(); pairs.len()],
+            n_cross_ft: vec![D::AngVector::zero(); pairs.len()],
+        };
+        let mut batch = B::default();
+        for &(pair, _) in pairs {
+            batch.push(p, dt, pair, &mut states, &mut out);
+        }
+        batch.flush(p, dt, &mut states, &mut out);
+        let text = |v: &dyn std::fmt::Debug| format!("{v:?}");
+        for k in 0..pairs.len() {
+            let what = format!("pair {k} of {} (dt {dt})", pairs.len());
+            assert_eq!(text(&out.force[k]), text(&want[k].force), "force, {what}");
+            assert_eq!(
+                text(&out.n_cross_ft[k]),
+                text(&want[k].n_cross_ft),
+                "n x F_t, {what}"
+            );
+            assert_eq!(
+                text(&states[k].psi),
+                text(&want_states[k].psi),
+                "psi, {what}"
+            );
+        }
+    }
+
+    /// The 2D lanes equal the one-by-one evaluation bit for bit (forces, torques, Psi) on random
+    /// steady contacts that reach every branch of the 2D law (released, sticking, sliding,
+    /// sliding with the spring cut back), with -0.0 and 0.0 inputs, for batches of every length
+    /// up to two full ones, stepping (dt > 0) and refreshing (dt = 0).
+    #[test]
+    fn lanes_2d_equal_the_scalar_contact_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let p = ContactParams::PAPER_2D;
+        let mut reached = [0usize; 4];
+        for (case, total) in TOTALS.into_iter().enumerate() {
+            let dt = if case == 3 { 0.0 } else { 1.7e-4 };
+            let mut pairs = Vec::new();
+            for k in 0..total {
+                let ri = rng.random_range(0.4..0.6);
+                let rj = rng.random_range(0.4..0.6);
+                let ang: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+                let dist = (ri + rj) * rng.random_range(0.97..1.0);
+                let d = Vec2::new(dist * ang.cos(), dist * ang.sin());
+                let pair = SteadyPair::<D2> {
+                    k,
+                    c: k,
+                    d,
+                    dist2: d.norm2(),
+                    ri,
+                    rj,
+                    vpi: Vec2::new(pick(&mut rng, 3.0), pick(&mut rng, 3.0)),
+                    vpj: Vec2::new(pick(&mut rng, 3.0), pick(&mut rng, 3.0)),
+                    wpi: pick(&mut rng, 5.0),
+                    wpj: pick(&mut rng, 5.0),
+                };
+                // Psi from nothing to well beyond the Coulomb bound, and (one in four) just
+                // inside it, along the slip, so that the step's increment makes it slide.
+                let (f_n, v_t) = law_2d(&p, &pair);
+                let psi = if rng.random_range(0..4) == 0 {
+                    (p.mu * f_n.abs() / p.k_t * rng.random_range(0.99..1.0)).copysign(v_t)
+                } else {
+                    pick(&mut rng, 0.05)
+                };
+                reached[branch_2d(&p, dt, &pair, psi)] += 1;
+                pairs.push((pair, psi));
+            }
+            check_batch::<D2, Lanes2d>(&p, dt, &pairs);
+        }
+        assert!(
+            reached.iter().all(|&c| c >= 10),
+            "branches reached: {reached:?}"
+        );
+    }
+
+    /// The normal force F_n [m g] and the slip along t [sqrt(g d)] of a 2D steady contact (the
+    /// scalar arithmetic, restated).
+    fn law_2d(p: &ContactParams, pair: &SteadyPair<D2>) -> (f64, f64) {
+        let dist = pair.dist2.sqrt();
+        let n = pair.d * (1.0 / dist);
+        let v_rel = (pair.vpi + D2::spin_velocity(pair.wpi, n * pair.ri))
+            - (pair.vpj + D2::spin_velocity(pair.wpj, n * (-pair.rj)));
+        let v_n = v_rel.dot(n);
+        let f_n = normal_force(p, pair.ri + pair.rj - dist, v_n);
+        (f_n, (v_rel - n * v_n).dot(Vec2::new(-n.y, n.x)))
+    }
+
+    /// Which branch of the 2D law a steady contact takes: 0 released, 1 sticking, 2 sliding,
+    /// 3 sliding with the spring cut back.
+    fn branch_2d(p: &ContactParams, dt: f64, pair: &SteadyPair<D2>, psi: f64) -> usize {
+        let (f_n, v_t) = law_2d(p, pair);
+        let bound = p.mu * f_n.abs();
+        if f_n == 0.0 {
+            0
+        } else if (p.k_t * (psi + v_t * dt)).abs() < bound {
+            1
+        } else if p.k_t * psi.abs() > bound {
+            3
+        } else {
+            2
+        }
+    }
+
+    /// The 3D lanes equal the one-by-one evaluation bit for bit on random steady contacts that
+    /// reach every branch of the 3D rule: released (F_n = 0, the spring dropped), Psi = 0 (no
+    /// transport), Psi along the normal (transport drops it: normals and Psi on an axis), the
+    /// spring within and beyond the bound, the force within and beyond it; batches of every
+    /// length up to two full ones, stepping and refreshing (dt = 0).
+    #[test]
+    fn lanes_3d_equal_the_scalar_contact_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let p = ContactParams::PAPER_3D;
+        let mut reached = [0usize; 5];
+        let vec =
+            |rng: &mut ChaCha8Rng, s: f64| Vec3::new(pick(rng, s), pick(rng, s), pick(rng, s));
+        for (case, total) in TOTALS.into_iter().enumerate() {
+            let dt = if case == 3 { 0.0 } else { 1.8e-4 };
+            let mut pairs = Vec::new();
+            for k in 0..total {
+                let ri = rng.random_range(0.4..0.6);
+                let rj = rng.random_range(0.4..0.6);
+                let dist = (ri + rj) * rng.random_range(0.97..1.0);
+                let on_axis = rng.random_range(0..6) == 0;
+                let (d, psi) = if on_axis {
+                    // n = e_z exactly and Psi along it: the transport's projection is zero.
+                    (
+                        Vec3::new(0.0, 0.0, dist),
+                        Vec3::new(0.0, 0.0, pick(&mut rng, 0.05)),
+                    )
+                } else {
+                    let u = Vec3::new(
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                    );
+                    let d = u * (dist / u.norm().max(1e-3));
+                    (d, vec(&mut rng, 0.05))
+                };
+                let pair = SteadyPair::<D3> {
+                    k,
+                    c: k,
+                    d,
+                    dist2: d.norm2(),
+                    ri,
+                    rj,
+                    vpi: vec(&mut rng, 3.0),
+                    vpj: vec(&mut rng, 3.0),
+                    wpi: vec(&mut rng, 5.0),
+                    wpj: vec(&mut rng, 5.0),
+                };
+                reached[branch_3d(&p, dt, &pair, psi)] += 1;
+                pairs.push((pair, psi));
+            }
+            check_batch::<D3, Lanes3d>(&p, dt, &pairs);
+        }
+        assert!(
+            reached.iter().all(|&c| c >= 5),
+            "branches reached: {reached:?}"
+        );
+    }
+
+    /// Which case of the 3D rule a steady contact reaches (restated from the scalar rule):
+    /// 0 released, 1 Psi = 0, 2 Psi along n (dropped), 3 force within the bound, 4 beyond it.
+    fn branch_3d(p: &ContactParams, dt: f64, pair: &SteadyPair<D3>, psi: Vec3) -> usize {
+        let dist = pair.dist2.sqrt();
+        let n = pair.d * (1.0 / dist);
+        let v_rel =
+            (pair.vpi + pair.wpi.cross(n * pair.ri)) - (pair.vpj + pair.wpj.cross(n * (-pair.rj)));
+        let v_n = v_rel.dot(n);
+        let f_n = normal_force(p, pair.ri + pair.rj - dist, v_n);
+        let v_t = v_rel - n * v_n;
+        let proj = psi - n * psi.dot(n);
+        let s = proj + v_t * dt;
+        let trial = s * (-p.k_t) - v_t * p.eta_t;
+        if f_n == 0.0 {
+            0
+        } else if psi.norm2() == 0.0 {
+            1
+        } else if proj.norm2() == 0.0 {
+            2
+        } else if trial.norm() <= p.mu * f_n.abs() {
+            3
+        } else {
+            4
+        }
+    }
+}
