@@ -1,15 +1,18 @@
-//! The 2D steady contacts evaluated many at once: a batch of up to [`LANES_BATCH`] contacts kept
-//! as a structure of arrays and run through one branch-free loop, which the compiler turns into
-//! SSE2 code working on two contacts per instruction (x86-64's baseline; elsewhere, or if it does
-//! not vectorize, the same loop runs one contact at a time).
+//! The steady contacts evaluated many at once: a batch of up to [`LANES_BATCH`] contacts kept as
+//! a structure of arrays and run through one branch-free loop, which the compiler turns into
+//! packed code: four contacts per instruction with AVX where the CPU has it (detected at run
+//! time), else two with SSE2 (x86-64's baseline); elsewhere, or if it does not vectorize, the same
+//! loop runs one contact at a time.
 //!
 //! Every lane does exactly the IEEE operations of the scalar path
-//! ([`crate::dem::force::steady_contact`] for [`D2`]: the unit normal, the slip velocity, eq. 1-5
-//! with the 2D tangential rule of [`crate::dem::contact::tangential_force_2d`]), in the same order
+//! ([`crate::dem::force::steady_contact`]: the unit normal, the slip velocity, eq. 1-5 with the 2D
+//! or 3D tangential rule of [`crate::dem::contact`]), in the same order
 //! and with the same roundings; the branches become selects, both sides computed. Packed and
-//! scalar SSE2 arithmetic round alike (IEEE binary64, round to nearest), so the forces are the same
-//! bits as the one-by-one evaluation; the test below checks that on random contacts of every
-//! branch, and `bench fingerprint` on whole runs. The forces are summed afterwards in list order
+//! scalar SSE2 and AVX arithmetic round alike (IEEE binary64, round to nearest; no fused
+//! multiply-add is enabled, and Rust never contracts a multiply and an add), so the forces are the
+//! same bits as the one-by-one evaluation on every x86-64 machine, with or without AVX; the tests
+//! below check that on random contacts of every branch (and the SSE2 loop against the AVX one),
+//! and `bench fingerprint` on whole runs. The forces are summed afterwards in list order
 //! by [`crate::dem::force::evaluate`].
 
 use super::contact::ContactParams;
@@ -81,8 +84,8 @@ impl Default for Lanes2d {
 impl Lanes2d {
     /// Runs the queued contacts: the arithmetic of `force::steady_contact::<D2>` lane by lane
     /// (the comments name the scalar expressions each line repeats).
-    #[inline(never)]
-    fn run(&mut self, p: &ContactParams, dt: f64) {
+    #[inline(always)]
+    fn run_lanes(&mut self, p: &ContactParams, dt: f64) {
         let n = self.len;
         let (neg_k_n, eta_n, neg_k_t, k_t, mu) = (-p.k_n, p.eta_n, -p.k_t, p.k_t, p.mu);
         let (dx, dy, dist2) = (&self.dx[..n], &self.dy[..n], &self.dist2[..n]);
@@ -140,6 +143,29 @@ impl Lanes2d {
             fy[l] = ny * f_n + fty;
             ncf[l] = nx * fty - ny * ftx;
         }
+    }
+}
+
+impl Lanes2d {
+    /// Runs the queued contacts with the widest lanes the CPU has: four with AVX (detected at
+    /// run time), else SSE2's two. The same loop compiled twice: packed IEEE operations do not
+    /// depend on the lane count (no fused multiply-add is enabled), so both give the same bits.
+    #[inline(never)]
+    fn run(&mut self, p: &ContactParams, dt: f64) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX (checked just above), the only requirement of `run_avx`.
+            unsafe { self.run_avx(p, dt) };
+            return;
+        }
+        self.run_lanes(p, dt);
+    }
+
+    /// [`Self::run_lanes`] compiled for AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn run_avx(&mut self, p: &ContactParams, dt: f64) {
+        self.run_lanes(p, dt);
     }
 }
 
@@ -250,8 +276,8 @@ impl Lanes3d {
     /// skips two square roots where [`surely_below`](crate::dem::contact) proves the comparison
     /// they feed; here both are always taken and compared, which by that proof gives the same
     /// outcome, so the same bits.
-    #[inline(never)]
-    fn run(&mut self, p: &ContactParams, dt: f64) {
+    #[inline(always)]
+    fn run_lanes(&mut self, p: &ContactParams, dt: f64) {
         let n = self.len;
         let (neg_k_n, eta_n, neg_k_t, k_t, mu, eta_t) =
             (-p.k_n, p.eta_n, -p.k_t, p.k_t, p.mu, p.eta_t);
@@ -359,6 +385,29 @@ impl Lanes3d {
     }
 }
 
+impl Lanes3d {
+    /// Runs the queued contacts with the widest lanes the CPU has: four with AVX (detected at
+    /// run time), else SSE2's two. The same loop compiled twice: packed IEEE operations do not
+    /// depend on the lane count (no fused multiply-add is enabled), so both give the same bits.
+    #[inline(never)]
+    fn run(&mut self, p: &ContactParams, dt: f64) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX (checked just above), the only requirement of `run_avx`.
+            unsafe { self.run_avx(p, dt) };
+            return;
+        }
+        self.run_lanes(p, dt);
+    }
+
+    /// [`Self::run_lanes`] compiled for AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn run_avx(&mut self, p: &ContactParams, dt: f64) {
+        self.run_lanes(p, dt);
+    }
+}
+
 impl SteadyBatch<D3> for Lanes3d {
     #[inline(always)]
     fn push(
@@ -438,7 +487,7 @@ mod tests {
     /// [`steady_contact`], and checks forces, n x F_t and the new Psi are the same bits (the
     /// `Debug` text of an f64 is its shortest round-trip form: equal text, equal bits, -0.0 told
     /// from 0.0).
-    fn check_batch<D: Dim, B: SteadyBatch<D>>(
+    fn check_batch<D: Dim, B: SteadyBatch<D> + Lanes>(
         p: &ContactParams,
         dt: f64,
         pairs: &[(SteadyPair<D>, D::Tangent)],
@@ -477,6 +526,50 @@ mod tests {
                 text(&want_states[k].psi),
                 "psi, {what}"
             );
+        }
+        // The loop as compiled for SSE2 against the run-time choice (AVX where the CPU has it):
+        // one batch, not flushed, run both ways.
+        let mut states: Vec<_> = pairs.iter().map(|&(_, psi)| state(psi)).collect();
+        let mut sse2 = B::default();
+        for &(pair, _) in pairs.iter().take(LANES_BATCH - 1) {
+            sse2.push(p, dt, pair, &mut states, &mut out);
+        }
+        let mut chosen = sse2.clone();
+        sse2.run_sse2(p, dt);
+        chosen.run_chosen(p, dt);
+        assert_eq!(
+            sse2.outputs(),
+            chosen.outputs(),
+            "SSE2 and AVX lanes differ"
+        );
+    }
+
+    /// The two compilations of a batch's loop, for the test above.
+    trait Lanes: Clone {
+        fn run_sse2(&mut self, p: &ContactParams, dt: f64);
+        fn run_chosen(&mut self, p: &ContactParams, dt: f64);
+        fn outputs(&self) -> String;
+    }
+    impl Lanes for Lanes2d {
+        fn run_sse2(&mut self, p: &ContactParams, dt: f64) {
+            self.run_lanes(p, dt);
+        }
+        fn run_chosen(&mut self, p: &ContactParams, dt: f64) {
+            self.run(p, dt);
+        }
+        fn outputs(&self) -> String {
+            format!("{:?} {:?} {:?} {:?}", self.fx, self.fy, self.ncf, self.psi)
+        }
+    }
+    impl Lanes for Lanes3d {
+        fn run_sse2(&mut self, p: &ContactParams, dt: f64) {
+            self.run_lanes(p, dt);
+        }
+        fn run_chosen(&mut self, p: &ContactParams, dt: f64) {
+            self.run(p, dt);
+        }
+        fn outputs(&self) -> String {
+            format!("{:?} {:?} {:?}", self.f, self.ncf, self.psi)
         }
     }
 
