@@ -234,7 +234,10 @@ pub fn tangential_force_3d(
     // surely within it ([`surely_below`]) the square root is not taken: the outcome, and every
     // bit, are those of the comparison itself.
     let s2 = s.norm2();
-    if !surely_below((p.k_t * p.k_t) * s2, b2) {
+    // k_t^2 must be normal too: a subnormal one (k_t below ~1.5e-154) is rounded far more coarsely
+    // than the margin allows.
+    let kt2 = p.k_t * p.k_t;
+    if !(kt2 >= f64::MIN_POSITIVE && surely_below(kt2 * s2, b2)) {
         let spring = p.k_t * s2.sqrt();
         if spring > bound {
             s = if bound > 0.0 {
@@ -264,8 +267,8 @@ pub fn tangential_force_3d(
 
 /// Whether `a2 < b2` by a margin that makes `sqrt(a2)` (or `k sqrt(x2)` with `a2 = (k k) x2`),
 /// rounded, certainly below `sqrt(b2)` (`b2 = bound * bound`, rounded): true only if both are
-/// normal, finite and `a2 < (1 - 1e-12) b2`. Each side carries at most a few roundings (relative
-/// 2^-53 each), far inside the margin, so then `k * sqrt(x2) <= bound` exactly as computed;
+/// normal, finite and `a2 < (1 - 1e-12) b2` (and the caller makes sure `k k` is normal). Each side
+/// carries at most a few roundings (relative 2^-53 each), far inside the margin, so then `k * sqrt(x2) <= bound` exactly as computed;
 /// false says nothing (the caller compares the lengths themselves).
 #[inline(always)]
 fn surely_below(a2: f64, b2: f64) -> bool {

@@ -139,8 +139,8 @@ pub trait Dim: Copy + Clone + Debug + Default + Send + Sync + 'static {
     type Vector: Linear;
     /// Spins and torques: a scalar (about z) in 2D, a vector in 3D.
     type AngVector: Linear;
-    /// How this dimension evaluates the contacts that persist from step to step (one by one, or
-    /// many at once in lanes): the same bits either way (see [`crate::dem::force::SteadyBatch`]).
+    /// How this dimension evaluates the contacts that persist from step to step: many at once in
+    /// SIMD lanes, with the bits of the scalar law (see [`crate::dem::force::SteadyBatch`]).
     type Steady: SteadyBatch<Self>;
     /// The tangential displacement Psi of a contact, in the contact's own tangent frame.
     type Tangent: Copy

@@ -110,7 +110,8 @@ pub struct SteadyPair<D: Dim> {
 /// [`evaluate`].
 pub trait SteadyBatch<D: Dim>: Clone + std::fmt::Debug + Default + Send + Sync {
     /// Takes one steady contact; writes its force into `out` (at `pair.c`) and its new history
-    /// into `states[pair.k]`, now or at the next [`SteadyBatch::flush`].
+    /// into `states[pair.k]`, now or at the next [`SteadyBatch::flush`]. Its history is read now:
+    /// `states[pair.k]` must not change until then.
     fn push(
         &mut self,
         p: &ContactParams,
@@ -119,6 +120,9 @@ pub trait SteadyBatch<D: Dim>: Clone + std::fmt::Debug + Default + Send + Sync {
         states: &mut [PairState<D>],
         out: &mut PairOut<D>,
     );
+    /// Forgets every queued contact without evaluating it (what an evaluation that stopped
+    /// half-way, by a panic, may have left).
+    fn clear(&mut self);
     /// Evaluates every queued contact.
     fn flush(
         &mut self,
@@ -311,6 +315,7 @@ pub fn evaluate<D: Dim>(
     let (row_start, all_partners) = (&nl.start[..n + 1], &nl.partner[..]);
     let states = &mut nl.state[..];
     contacts.clear();
+    steady.clear();
 
     // First pass, in list order: which pairs touch; the contact counts and the onset corrections
     // (nothing else adds to those); the force of each contact (a new one at once, a steady one

@@ -1,8 +1,8 @@
 //! The steady contacts evaluated many at once: a batch of up to [`LANES_BATCH`] contacts kept as
 //! a structure of arrays and run through one branch-free loop, which the compiler turns into
 //! packed code: four contacts per instruction with AVX where the CPU has it (detected at run
-//! time), else two with SSE2 (x86-64's baseline); elsewhere, or if it does not vectorize, the same
-//! loop runs one contact at a time.
+//! time), else two with SSE2 (x86-64's baseline); on other targets whatever the compiler makes of
+//! the same loop (NEON's two lanes on aarch64, or one contact at a time).
 //!
 //! Every lane does exactly the IEEE operations of the scalar path
 //! ([`crate::dem::force::steady_contact`]: the unit normal, the slip velocity, eq. 1-5 with the 2D
@@ -21,7 +21,7 @@ use super::force::{PairOut, SteadyBatch, SteadyPair};
 use super::neighbor::PairState;
 
 /// Contacts per batch: enough that the loop's set-up is paid rarely, few enough that the arrays
-/// (18 of 8 bytes per contact, 9.2 kB) stay in the first-level cache.
+/// (2D: 17 of 8 bytes per contact, 8.7 kB; 3D: 29, 14.8 kB) stay in the first-level cache.
 pub const LANES_BATCH: usize = 64;
 
 /// A batch of queued 2D steady contacts, one array per input and output.
@@ -198,6 +198,10 @@ impl SteadyBatch<D2> for Lanes2d {
         if self.len == LANES_BATCH {
             self.flush(p, dt, states, out);
         }
+    }
+
+    fn clear(&mut self) {
+        self.len = 0;
     }
 
     fn flush(
@@ -439,6 +443,10 @@ impl SteadyBatch<D3> for Lanes3d {
         }
     }
 
+    fn clear(&mut self) {
+        self.len = 0;
+    }
+
     fn flush(
         &mut self,
         p: &ContactParams,
@@ -474,6 +482,15 @@ mod tests {
     /// Batch sizes checked: one lane, a pair, an odd tail, around one and two full batches.
     const TOTALS: [usize; 8] = [1, 2, 3, 63, 64, 65, 127, 128];
 
+    /// +1.0 or -1.0.
+    fn sign(rng: &mut ChaCha8Rng) -> f64 {
+        if rng.random_bool(0.5) {
+            1.0
+        } else {
+            -1.0
+        }
+    }
+
     /// A random number in (-scale, scale), or exactly 0.0 or -0.0 (one in four).
     fn pick(rng: &mut ChaCha8Rng, scale: f64) -> f64 {
         match rng.random_range(0..8) {
@@ -503,6 +520,7 @@ mod tests {
             .map(|((pair, _), s)| steady_contact(p, dt, pair, s))
             .collect();
         let mut states: Vec<_> = pairs.iter().map(|&(_, psi)| state(psi)).collect();
+        // Outputs go to `pair.c`, histories to `pair.k`: the generators make them differ.
         let mut out = PairOut::<D> {
             force: vec![D::Vector::zero(); pairs.len()],
             n_cross_ft: vec![D::AngVector::zero(); pairs.len()],
@@ -513,11 +531,13 @@ mod tests {
         }
         batch.flush(p, dt, &mut states, &mut out);
         let text = |v: &dyn std::fmt::Debug| format!("{v:?}");
-        for k in 0..pairs.len() {
+        for (k, (pair, _)) in pairs.iter().enumerate() {
+            assert_eq!(pair.k, k, "histories are indexed by the pair's place");
+            let c = pair.c;
             let what = format!("pair {k} of {} (dt {dt})", pairs.len());
-            assert_eq!(text(&out.force[k]), text(&want[k].force), "force, {what}");
+            assert_eq!(text(&out.force[c]), text(&want[k].force), "force, {what}");
             assert_eq!(
-                text(&out.n_cross_ft[k]),
+                text(&out.n_cross_ft[c]),
                 text(&want[k].n_cross_ft),
                 "n x F_t, {what}"
             );
@@ -527,8 +547,9 @@ mod tests {
                 "psi, {what}"
             );
         }
-        // The loop as compiled for SSE2 against the run-time choice (AVX where the CPU has it):
-        // one batch, not flushed, run both ways.
+        // The loop as compiled for SSE2 against the run-time choice (AVX where the CPU has it;
+        // on a CPU without AVX both are the SSE2 loop and this part cannot fail): one batch, not
+        // flushed, run both ways.
         let mut states: Vec<_> = pairs.iter().map(|&(_, psi)| state(psi)).collect();
         let mut sse2 = B::default();
         for &(pair, _) in pairs.iter().take(LANES_BATCH - 1) {
@@ -575,8 +596,9 @@ mod tests {
 
     /// The 2D lanes equal the one-by-one evaluation bit for bit (forces, torques, Psi) on random
     /// steady contacts that reach every branch of the 2D law (released, sticking, sliding,
-    /// sliding with the spring cut back), with -0.0 and 0.0 inputs, for batches of every length
-    /// up to two full ones, stepping (dt > 0) and refreshing (dt = 0).
+    /// sliding with the spring cut back; each counted and required), with -0.0 and 0.0 inputs
+    /// and all-zero velocities, for batches of every length up to two full ones, stepping
+    /// (dt > 0) and refreshing (dt = 0), with forces and histories at different indices.
     #[test]
     fn lanes_2d_equal_the_scalar_contact_bit_for_bit() {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
@@ -591,17 +613,25 @@ mod tests {
                 let ang: f64 = rng.random_range(0.0..std::f64::consts::TAU);
                 let dist = (ri + rj) * rng.random_range(0.97..1.0);
                 let d = Vec2::new(dist * ang.cos(), dist * ang.sin());
+                // One in eight: every velocity and spin a signed zero, so that the dot products
+                // meet -0.0 + -0.0 (the `0.0 +` of `Linear::dot` decides their sign).
+                let scale = if rng.random_range(0..8) == 0 {
+                    0.0
+                } else {
+                    1.0
+                };
+                let mut v = |s: f64| pick(&mut rng, s) * scale * sign(&mut rng);
                 let pair = SteadyPair::<D2> {
                     k,
-                    c: k,
+                    c: total - 1 - k,
                     d,
                     dist2: d.norm2(),
                     ri,
                     rj,
-                    vpi: Vec2::new(pick(&mut rng, 3.0), pick(&mut rng, 3.0)),
-                    vpj: Vec2::new(pick(&mut rng, 3.0), pick(&mut rng, 3.0)),
-                    wpi: pick(&mut rng, 5.0),
-                    wpj: pick(&mut rng, 5.0),
+                    vpi: Vec2::new(v(3.0), v(3.0)),
+                    vpj: Vec2::new(v(3.0), v(3.0)),
+                    wpi: v(5.0),
+                    wpj: v(5.0),
                 };
                 // Psi from nothing to well beyond the Coulomb bound, and (one in four) just
                 // inside it, along the slip, so that the step's increment makes it slide.
@@ -653,13 +683,15 @@ mod tests {
     /// The 3D lanes equal the one-by-one evaluation bit for bit on random steady contacts that
     /// reach every branch of the 3D rule: released (F_n = 0, the spring dropped), Psi = 0 (no
     /// transport), Psi along the normal (transport drops it: normals and Psi on an axis), the
-    /// spring within and beyond the bound, the force within and beyond it; batches of every
-    /// length up to two full ones, stepping and refreshing (dt = 0).
+    /// spring cut back to a positive bound (counted separately), the force within and beyond
+    /// the bound, all-zero velocities; batches of every length up to two full ones, stepping and
+    /// refreshing (dt = 0), with forces and histories at different indices.
     #[test]
     fn lanes_3d_equal_the_scalar_contact_bit_for_bit() {
         let mut rng = ChaCha8Rng::seed_from_u64(11);
         let p = ContactParams::PAPER_3D;
         let mut reached = [0usize; 5];
+        let mut capped = 0;
         let vec =
             |rng: &mut ChaCha8Rng, s: f64| Vec3::new(pick(rng, s), pick(rng, s), pick(rng, s));
         for (case, total) in TOTALS.into_iter().enumerate() {
@@ -685,19 +717,27 @@ mod tests {
                     let d = u * (dist / u.norm().max(1e-3));
                     (d, vec(&mut rng, 0.05))
                 };
+                // One in eight: every velocity and spin a signed zero (see the 2D test).
+                let scale = if rng.random_range(0..8) == 0 {
+                    0.0
+                } else {
+                    1.0
+                };
+                let mut v = |s: f64| vec(&mut rng, s) * (scale * sign(&mut rng));
                 let pair = SteadyPair::<D3> {
                     k,
-                    c: k,
+                    c: total - 1 - k,
                     d,
                     dist2: d.norm2(),
                     ri,
                     rj,
-                    vpi: vec(&mut rng, 3.0),
-                    vpj: vec(&mut rng, 3.0),
-                    wpi: vec(&mut rng, 5.0),
-                    wpj: vec(&mut rng, 5.0),
+                    vpi: v(3.0),
+                    vpj: v(3.0),
+                    wpi: v(5.0),
+                    wpj: v(5.0),
                 };
                 reached[branch_3d(&p, dt, &pair, psi)] += 1;
+                capped += spring_capped(&p, dt, &pair, psi) as usize;
                 pairs.push((pair, psi));
             }
             check_batch::<D3, Lanes3d>(&p, dt, &pairs);
@@ -705,6 +745,10 @@ mod tests {
         assert!(
             reached.iter().all(|&c| c >= 5),
             "branches reached: {reached:?}"
+        );
+        assert!(
+            capped >= 5,
+            "spring capped (bound > 0) in {capped} contacts"
         );
     }
 
@@ -732,5 +776,19 @@ mod tests {
         } else {
             4
         }
+    }
+
+    /// Whether the 3D spring is cut back to a positive Coulomb bound (restated without the
+    /// transport's twist, which turns Psi without changing its length).
+    fn spring_capped(p: &ContactParams, dt: f64, pair: &SteadyPair<D3>, psi: Vec3) -> bool {
+        let dist = pair.dist2.sqrt();
+        let n = pair.d * (1.0 / dist);
+        let v_rel =
+            (pair.vpi + pair.wpi.cross(n * pair.ri)) - (pair.vpj + pair.wpj.cross(n * (-pair.rj)));
+        let v_n = v_rel.dot(n);
+        let bound = p.mu * normal_force(p, pair.ri + pair.rj - dist, v_n).abs();
+        let proj = psi - n * psi.dot(n);
+        let s = proj * (psi.norm() / proj.norm().max(1e-300)) + (v_rel - n * v_n) * dt;
+        bound > 0.0 && p.k_t * s.norm() > bound
     }
 }
