@@ -122,10 +122,10 @@ pub const THROUGHPUT_3D_ENV: &str = "SANDPILE_THROUGHPUT_3D";
 pub const CALIBRATION_DURATION_3D: f64 = 2.0;
 
 /// 3D throughput / 2D throughput, used when the 3D throughput is not measured: `make bench`'s
-/// `3d_flow` over `2d_flow` particle-steps per second, both codes' scenes in one run on this
-/// machine (one core each; 2026-12-17, perf branch: 6.06e6 / 2.43e7 before the 3D kernel
-/// work of that day, see `reports/perf-notes.md`).
-pub const RATIO_3D_TO_2D: f64 = 0.25;
+/// `3d_flow` over `2d_flow` particle-steps per second, both scenes in one run on one machine
+/// (one core each; 2026-12-18 with the AVX contact lanes: 6.05e6 / 2.17e7; `sandpile calibrate`
+/// the same day: 6.8e6 / 2.25e7 = 0.30; see `reports/perf-notes.md`).
+pub const RATIO_3D_TO_2D: f64 = 0.28;
 
 /// A measured throughput.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
