@@ -268,8 +268,9 @@ pub fn tangential_force_3d(
 /// Whether `a2 < b2` by a margin that makes `sqrt(a2)` (or `k sqrt(x2)` with `a2 = (k k) x2`),
 /// rounded, certainly below `sqrt(b2)` (`b2 = bound * bound`, rounded): true only if both are
 /// normal, finite and `a2 < (1 - 1e-12) b2` (and the caller makes sure `k k` is normal). Each side
-/// carries at most a few roundings (relative 2^-53 each), far inside the margin, so then `k * sqrt(x2) <= bound` exactly as computed;
-/// false says nothing (the caller compares the lengths themselves).
+/// carries at most a few roundings (relative 2^-53 each), far inside the margin, so then
+/// `k * sqrt(x2) <= bound` exactly as computed; false says nothing (the caller compares the
+/// lengths themselves).
 #[inline(always)]
 fn surely_below(a2: f64, b2: f64) -> bool {
     a2 > 1e-280 && b2 < 1e280 && a2 < b2 * (1.0 - 1e-12)

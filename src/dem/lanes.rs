@@ -24,6 +24,33 @@ use super::neighbor::PairState;
 /// (2D: 17 of 8 bytes per contact, 8.7 kB; 3D: 29, 14.8 kB) stay in the first-level cache.
 pub const LANES_BATCH: usize = 64;
 
+/// A batch's branch-free loop, which [`run`] compiles once per instruction set.
+trait LaneLoop {
+    /// Runs the queued contacts, lane by lane.
+    fn run_lanes(&mut self, p: &ContactParams, dt: f64);
+}
+
+/// Runs a batch's queued contacts with the widest lanes the CPU has: four with AVX (detected at
+/// run time), else SSE2's two. The same loop compiled twice: packed IEEE operations do not depend
+/// on the lane count (no fused multiply-add is enabled), so both give the same bits.
+#[inline(never)]
+fn run<B: LaneLoop>(batch: &mut B, p: &ContactParams, dt: f64) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX (checked just above), the only requirement of `run_avx`.
+        unsafe { run_avx(batch, p, dt) };
+        return;
+    }
+    batch.run_lanes(p, dt);
+}
+
+/// [`LaneLoop::run_lanes`] compiled for AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn run_avx<B: LaneLoop>(batch: &mut B, p: &ContactParams, dt: f64) {
+    batch.run_lanes(p, dt);
+}
+
 /// A batch of queued 2D steady contacts, one array per input and output.
 #[derive(Clone, Debug)]
 pub struct Lanes2d {
@@ -81,7 +108,7 @@ impl Default for Lanes2d {
     }
 }
 
-impl Lanes2d {
+impl LaneLoop for Lanes2d {
     /// Runs the queued contacts: the arithmetic of `force::steady_contact::<D2>` lane by lane
     /// (the comments name the scalar expressions each line repeats).
     #[inline(always)]
@@ -146,29 +173,6 @@ impl Lanes2d {
     }
 }
 
-impl Lanes2d {
-    /// Runs the queued contacts with the widest lanes the CPU has: four with AVX (detected at
-    /// run time), else SSE2's two. The same loop compiled twice: packed IEEE operations do not
-    /// depend on the lane count (no fused multiply-add is enabled), so both give the same bits.
-    #[inline(never)]
-    fn run(&mut self, p: &ContactParams, dt: f64) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the CPU has AVX (checked just above), the only requirement of `run_avx`.
-            unsafe { self.run_avx(p, dt) };
-            return;
-        }
-        self.run_lanes(p, dt);
-    }
-
-    /// [`Self::run_lanes`] compiled for AVX.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    fn run_avx(&mut self, p: &ContactParams, dt: f64) {
-        self.run_lanes(p, dt);
-    }
-}
-
 impl SteadyBatch<D2> for Lanes2d {
     #[inline(always)]
     fn push(
@@ -215,7 +219,7 @@ impl SteadyBatch<D2> for Lanes2d {
         if n == 0 {
             return;
         }
-        self.run(p, dt);
+        run(self, p, dt);
         for l in 0..n {
             let (k, c) = (self.k[l], self.c[l]);
             states[k].psi = self.psi[l];
@@ -274,7 +278,7 @@ impl Default for Lanes3d {
     }
 }
 
-impl Lanes3d {
+impl LaneLoop for Lanes3d {
     /// Runs the queued contacts: the arithmetic of `force::steady_contact::<D3>` (with
     /// `contact::tangential_force_3d` and `contact::transport_psi`) lane by lane. The scalar rule
     /// skips two square roots where [`surely_below`](crate::dem::contact) proves the comparison
@@ -389,29 +393,6 @@ impl Lanes3d {
     }
 }
 
-impl Lanes3d {
-    /// Runs the queued contacts with the widest lanes the CPU has: four with AVX (detected at
-    /// run time), else SSE2's two. The same loop compiled twice: packed IEEE operations do not
-    /// depend on the lane count (no fused multiply-add is enabled), so both give the same bits.
-    #[inline(never)]
-    fn run(&mut self, p: &ContactParams, dt: f64) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the CPU has AVX (checked just above), the only requirement of `run_avx`.
-            unsafe { self.run_avx(p, dt) };
-            return;
-        }
-        self.run_lanes(p, dt);
-    }
-
-    /// [`Self::run_lanes`] compiled for AVX.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    fn run_avx(&mut self, p: &ContactParams, dt: f64) {
-        self.run_lanes(p, dt);
-    }
-}
-
 impl SteadyBatch<D3> for Lanes3d {
     #[inline(always)]
     fn push(
@@ -458,7 +439,7 @@ impl SteadyBatch<D3> for Lanes3d {
         if n == 0 {
             return;
         }
-        self.run(p, dt);
+        run(self, p, dt);
         let get = |a: &[[f64; LANES_BATCH]; 3], l: usize| Vec3::new(a[0][l], a[1][l], a[2][l]);
         for l in 0..n {
             let (k, c) = (self.k[l], self.c[l]);
@@ -566,29 +547,22 @@ mod tests {
     }
 
     /// The two compilations of a batch's loop, for the test above.
-    trait Lanes: Clone {
-        fn run_sse2(&mut self, p: &ContactParams, dt: f64);
-        fn run_chosen(&mut self, p: &ContactParams, dt: f64);
-        fn outputs(&self) -> String;
-    }
-    impl Lanes for Lanes2d {
+    trait Lanes: LaneLoop + Clone + Sized {
         fn run_sse2(&mut self, p: &ContactParams, dt: f64) {
             self.run_lanes(p, dt);
         }
         fn run_chosen(&mut self, p: &ContactParams, dt: f64) {
-            self.run(p, dt);
+            run(self, p, dt);
         }
+        /// The outputs and histories, as text (equal text, equal bits).
+        fn outputs(&self) -> String;
+    }
+    impl Lanes for Lanes2d {
         fn outputs(&self) -> String {
             format!("{:?} {:?} {:?} {:?}", self.fx, self.fy, self.ncf, self.psi)
         }
     }
     impl Lanes for Lanes3d {
-        fn run_sse2(&mut self, p: &ContactParams, dt: f64) {
-            self.run_lanes(p, dt);
-        }
-        fn run_chosen(&mut self, p: &ContactParams, dt: f64) {
-            self.run(p, dt);
-        }
         fn outputs(&self) -> String {
             format!("{:?} {:?} {:?}", self.f, self.ncf, self.psi)
         }
