@@ -8,38 +8,13 @@
 use sandpile::dem::config::SceneConfig;
 use sandpile::dem::scene::{build_scene, Scene, TableDim};
 use sandpile::dem::{Dim, Linear, World, D2, D3};
-use std::collections::BTreeMap;
 use std::path::Path;
+
+mod world_text;
+use world_text::grains_by_id;
 
 fn config(text: &str) -> SceneConfig {
     SceneConfig::from_toml(text, Path::new("test")).unwrap()
-}
-
-/// Every grain's state as exact text (`{:?}` of f64 reads back to the same bits), by id.
-fn grains_by_id<D: Dim>(w: &World<D>) -> BTreeMap<u32, String> {
-    let g = &w.grains;
-    let s = &w.sleep;
-    (0..g.len())
-        .map(|i| {
-            let text = format!(
-                "{:?} {:?} {:?} {:?} {:?} {} {} {} {:?} {} {:?} {} {}",
-                g.x[i],
-                g.v[i],
-                g.w[i],
-                g.f[i],
-                g.tau[i],
-                g.n_contacts[i],
-                g.r[i],
-                g.inv_m[i],
-                s.flag[i],
-                s.asleep[i],
-                s.still[i],
-                s.frozen[i],
-                s.buried[i]
-            );
-            (g.id[i], text)
-        })
-        .collect()
 }
 
 fn wall_contacts_sorted<D: Dim>(w: &World<D>) -> Vec<String> {

@@ -259,6 +259,10 @@ fn contact<D: Dim>(
 /// awake or a boundary sleeper (`sleep.flag`); a skipped pair keeps its history and, if it was
 /// touching, still counts as a contact. Contacts with awake grains that begin or end mark the
 /// sleeper in `sleep.wake`; touching one marks it in `sleep.touches_awake`.
+///
+/// Always inlined, so that the caller's instruction set applies (the integrator's step is
+/// compiled for SSE2 and for AVX, see [`crate::dem::integrate::World::step`]).
+#[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub fn evaluate<D: Dim>(
     p: &ContactParams,

@@ -418,7 +418,9 @@ impl<D: Dim> World<D> {
     }
 
     /// Evaluates the forces at the current state without advancing (dt = 0: no tangential
-    /// increment, no onset impulse), so the first step starts from consistent forces.
+    /// increment, no onset impulse), so the first step starts from consistent forces. Not
+    /// inlined: it runs once per restart, and its copy of [`evaluate`] need not be in the step's.
+    #[inline(never)]
     fn refresh_forces(&mut self) {
         self.work.resize(self.grains.len());
         self.work.vp.copy_from_slice(&self.grains.v);
@@ -442,10 +444,46 @@ impl<D: Dim> World<D> {
     }
 
     /// Advances one time step.
+    ///
+    /// The step's body ([`World::advance`], with the force evaluation and the sleep update inlined
+    /// into it) is compiled twice: for x86-64's baseline SSE2 and for AVX, which runs where the
+    /// CPU has it (detected at run time). AVX's three-operand instructions save the register
+    /// copies of SSE2's two-operand ones (about a tenth of the step's instructions). Fused
+    /// multiply-add is not enabled (it would round once where the code rounds twice), so both
+    /// copies do the same IEEE operations and give the same bits on every x86-64 machine.
     pub fn step(&mut self) {
         if !self.forces_valid {
             self.refresh_forces();
         }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX (checked just above), the only requirement of `step_avx`.
+            unsafe { self.step_avx() };
+            return;
+        }
+        self.advance();
+    }
+
+    /// [`World::step`] with x86-64's baseline instructions (SSE2) whatever the CPU has: the same
+    /// step, for checking that both copies give the same bits (`tests/step_copies.rs`).
+    pub fn step_baseline(&mut self) {
+        if !self.forces_valid {
+            self.refresh_forces();
+        }
+        self.advance();
+    }
+
+    /// [`World::advance`] compiled for AVX (see [`World::step`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn step_avx(&mut self) {
+        self.advance();
+    }
+
+    /// One step from valid forces: drift, neighbour list, forces, kick, sleep. Inlined into both
+    /// copies of [`World::step`].
+    #[inline(always)]
+    fn advance(&mut self) {
         if self.sort_every > 0 && self.steps > 0 && self.steps.is_multiple_of(self.sort_every) {
             self.sort_by_cell();
         }

@@ -357,6 +357,8 @@ impl SleepState {
 /// thaws buried grains at the check steps, and sets the flags the next force evaluation reads.
 /// `vp`, `wp` are the integrator's predicted velocities (zeroed for new sleepers, which the force
 /// loop must see at rest); `step` is the index of the step just taken (0 for the first).
+/// Always inlined into the integrator's step, which is compiled for SSE2 and for AVX.
+#[inline(always)]
 pub fn update<D: Dim>(
     sleep: &mut SleepState,
     grains: &mut Grains<D>,

@@ -1,0 +1,89 @@
+//! The integrator's step is compiled twice, for x86-64's baseline SSE2 and for AVX (chosen at run
+//! time, `World::step`): both copies do the same IEEE operations, so they must give the same bits.
+//! Fed 2D (sleeping on) and 3D (sleeping and freezing on, a wall table) runs are continued for
+//! the same steps through each copy and compared grain by grain, bit for bit. On a CPU without
+//! AVX both runs take the baseline copy and the test checks nothing more than determinism (it
+//! says so).
+
+use sandpile::dem::config::SceneConfig;
+use sandpile::dem::scene::{build_scene, Scene, TableDim};
+use sandpile::dem::{Dim, World, D2, D3};
+use std::path::Path;
+
+mod world_text;
+use world_text::grains_by_id;
+
+fn config(text: &str) -> SceneConfig {
+    SceneConfig::from_toml(text, Path::new("test")).unwrap()
+}
+
+fn fed<D: TableDim>(cfg: &SceneConfig, time: f64) -> Scene<D> {
+    let mut s = build_scene::<D>(cfg).unwrap();
+    s.run(time, time, |_| {}).unwrap();
+    s
+}
+
+/// Every grain's state and every contact history as exact text.
+fn state<D: Dim>(w: &World<D>) -> Vec<String> {
+    grains_by_id(w)
+        .into_iter()
+        .map(|(id, text)| format!("{id} {text}"))
+        .chain(w.neighbors.touching().iter().map(|c| format!("{c:?}")))
+        .chain(w.wall_contacts().iter().map(|c| format!("{c:?}")))
+        .collect()
+}
+
+/// Continues `scene` for `steps` steps through each copy of the step; returns how many grains
+/// were asleep at some check and how many grain-grain contacts there were at the end.
+fn compare<D: TableDim>(scene: &Scene<D>, steps: usize) -> (usize, usize) {
+    let (mut a, mut b) = (scene.world.clone(), scene.world.clone());
+    let mut slept = 0;
+    for k in 0..steps {
+        a.step();
+        b.step_baseline();
+        if k % 100 == 99 {
+            assert_eq!(
+                state(&a),
+                state(&b),
+                "the copies differ after {} steps",
+                k + 1
+            );
+            slept = slept.max(a.sleep.asleep.iter().filter(|&&s| s).count());
+        }
+    }
+    assert_eq!(state(&a), state(&b), "the copies differ at the end");
+    #[cfg(target_arch = "x86_64")]
+    if !std::arch::is_x86_feature_detected!("avx") {
+        println!("this CPU has no AVX: both runs took the baseline copy");
+    }
+    (slept, a.neighbors.touching().len())
+}
+
+/// 2D, w = 16 fed at T = 2 with sleeping on for 8 time units, then 2000 steps through each copy.
+#[test]
+fn step_copies_agree_2d() {
+    let cfg =
+        config("width = 16\nduration = 1\nseed = 4\nfeed_interval = 2\n[sleep]\nenabled = true\n");
+    let s = fed::<D2>(&cfg, 8.0);
+    let (slept, contacts) = compare(&s, 2000);
+    assert!(slept > 0, "no grain slept: sleeping was not exercised");
+    assert!(contacts > 20, "only {contacts} contacts: not a pile");
+}
+
+/// 3D, a small wall table (w = 10), sleeping and freezing on, fed for 3 time units, then 1000
+/// steps through each copy.
+#[test]
+fn step_copies_agree_3d() {
+    let cfg = config(
+        "dim = 3\nwidth = 10\nrelease_height = 6\nrelease = \"above_table\"\nduration = 1\n\
+         seed = 2\nfeed_interval = 0.2\n[pile]\nfill_angle_deg = 25\nsettle_max_time = 5\n\
+         [sleep]\nenabled = true\n[sleep.freeze]\nenabled = true\n",
+    );
+    let s = fed::<D3>(&cfg, 3.0);
+    assert!(
+        !s.world.wall_contacts().is_empty(),
+        "no wall contact: the wall histories were not exercised"
+    );
+    let (_, contacts) = compare(&s, 1000);
+    assert!(contacts > 20, "only {contacts} contacts: not a pile");
+}
