@@ -5,17 +5,9 @@
 //! of the force sums). That a captured state continues bit-identically across sorts is in
 //! `tests/robust_checkpoint.rs`.
 
-use sandpile::dem::config::SceneConfig;
-use sandpile::dem::scene::{build_scene, Scene, TableDim};
 use sandpile::dem::{Dim, Linear, World, D2, D3};
-use std::path::Path;
-
-mod world_text;
-use world_text::grains_by_id;
-
-fn config(text: &str) -> SceneConfig {
-    SceneConfig::from_toml(text, Path::new("test")).unwrap()
-}
+mod compare_runs;
+use compare_runs::{config, fed, grains_by_id};
 
 fn wall_contacts_sorted<D: Dim>(w: &World<D>) -> Vec<String> {
     let mut c: Vec<String> = w.wall_contacts().iter().map(|c| format!("{c:?}")).collect();
@@ -79,12 +71,6 @@ fn check_relabelling<D: Dim>(world: &World<D>) -> usize {
     };
     assert_eq!(ids(world), ids(&sorted), "the moving grains changed");
     moved
-}
-
-fn fed<D: TableDim>(cfg: &SceneConfig, time: f64) -> Scene<D> {
-    let mut s = build_scene::<D>(cfg).unwrap();
-    s.run(time, time, |_| {}).unwrap();
-    s
 }
 
 /// 2D, w = 16 fed at T = 2 with sleeping on for 8 time units (the prepared pile asleep, fed

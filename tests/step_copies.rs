@@ -5,23 +5,10 @@
 //! AVX both runs take the baseline copy and the test checks nothing more than determinism (it
 //! says so).
 
-use sandpile::dem::config::SceneConfig;
-use sandpile::dem::scene::{build_scene, Scene, TableDim};
+use sandpile::dem::scene::{Scene, TableDim};
 use sandpile::dem::{Dim, World, D2, D3};
-use std::path::Path;
-
-mod world_text;
-use world_text::grains_by_id;
-
-fn config(text: &str) -> SceneConfig {
-    SceneConfig::from_toml(text, Path::new("test")).unwrap()
-}
-
-fn fed<D: TableDim>(cfg: &SceneConfig, time: f64) -> Scene<D> {
-    let mut s = build_scene::<D>(cfg).unwrap();
-    s.run(time, time, |_| {}).unwrap();
-    s
-}
+mod compare_runs;
+use compare_runs::{config, fed, grains_by_id};
 
 /// Every grain's state and every contact history as exact text.
 fn state<D: Dim>(w: &World<D>) -> Vec<String> {

@@ -452,24 +452,18 @@ impl<D: Dim> World<D> {
     /// multiply-add is not enabled (it would round once where the code rounds twice), so both
     /// copies do the same IEEE operations and give the same bits on every x86-64 machine.
     pub fn step(&mut self) {
-        if !self.forces_valid {
-            self.refresh_forces();
-        }
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx") {
             // SAFETY: the CPU has AVX (checked just above), the only requirement of `step_avx`.
             unsafe { self.step_avx() };
             return;
         }
-        self.advance();
+        self.step_baseline();
     }
 
     /// [`World::step`] with x86-64's baseline instructions (SSE2) whatever the CPU has: the same
     /// step, for checking that both copies give the same bits (`tests/step_copies.rs`).
     pub fn step_baseline(&mut self) {
-        if !self.forces_valid {
-            self.refresh_forces();
-        }
         self.advance();
     }
 
@@ -480,10 +474,13 @@ impl<D: Dim> World<D> {
         self.advance();
     }
 
-    /// One step from valid forces: drift, neighbour list, forces, kick, sleep. Inlined into both
-    /// copies of [`World::step`].
+    /// One step: forces made valid if they are not (after a restart), then drift, neighbour
+    /// list, forces, kick, sleep. Inlined into both copies of [`World::step`].
     #[inline(always)]
     fn advance(&mut self) {
+        if !self.forces_valid {
+            self.refresh_forces();
+        }
         if self.sort_every > 0 && self.steps > 0 && self.steps.is_multiple_of(self.sort_every) {
             self.sort_by_cell();
         }

@@ -729,13 +729,7 @@ mod tests {
     /// Which case of the 3D rule a steady contact reaches (restated from the scalar rule):
     /// 0 released, 1 Psi = 0, 2 Psi along n (dropped), 3 force within the bound, 4 beyond it.
     fn branch_3d(p: &ContactParams, dt: f64, pair: &SteadyPair<D3>, psi: Vec3) -> usize {
-        let dist = pair.dist2.sqrt();
-        let n = pair.d * (1.0 / dist);
-        let v_rel =
-            (pair.vpi + pair.wpi.cross(n * pair.ri)) - (pair.vpj + pair.wpj.cross(n * (-pair.rj)));
-        let v_n = v_rel.dot(n);
-        let f_n = normal_force(p, pair.ri + pair.rj - dist, v_n);
-        let v_t = v_rel - n * v_n;
+        let Kinematics3d { n, v_t, f_n } = kinematics_3d(p, pair);
         let proj = psi - n * psi.dot(n);
         let s = proj + v_t * dt;
         let trial = s * (-p.k_t) - v_t * p.eta_t;
@@ -755,14 +749,31 @@ mod tests {
     /// Whether the 3D spring is cut back to a positive Coulomb bound (restated without the
     /// transport's twist, which turns Psi without changing its length).
     fn spring_capped(p: &ContactParams, dt: f64, pair: &SteadyPair<D3>, psi: Vec3) -> bool {
+        let Kinematics3d { n, v_t, f_n } = kinematics_3d(p, pair);
+        let bound = p.mu * f_n.abs();
+        let proj = psi - n * psi.dot(n);
+        let s = proj * (psi.norm() / proj.norm().max(1e-300)) + v_t * dt;
+        bound > 0.0 && p.k_t * s.norm() > bound
+    }
+
+    /// A 3D steady contact's unit normal, tangential slip and normal force, restated from the
+    /// scalar law for the two classifiers above.
+    struct Kinematics3d {
+        n: Vec3,
+        v_t: Vec3,
+        f_n: f64,
+    }
+
+    fn kinematics_3d(p: &ContactParams, pair: &SteadyPair<D3>) -> Kinematics3d {
         let dist = pair.dist2.sqrt();
         let n = pair.d * (1.0 / dist);
         let v_rel =
             (pair.vpi + pair.wpi.cross(n * pair.ri)) - (pair.vpj + pair.wpj.cross(n * (-pair.rj)));
         let v_n = v_rel.dot(n);
-        let bound = p.mu * normal_force(p, pair.ri + pair.rj - dist, v_n).abs();
-        let proj = psi - n * psi.dot(n);
-        let s = proj * (psi.norm() / proj.norm().max(1e-300)) + (v_rel - n * v_n) * dt;
-        bound > 0.0 && p.k_t * s.norm() > bound
+        Kinematics3d {
+            n,
+            v_t: v_rel - n * v_n,
+            f_n: normal_force(p, pair.ri + pair.rj - dist, v_n),
+        }
     }
 }

@@ -1,7 +1,23 @@
-//! A world's grains as exact text, shared by the tests that compare two runs bit for bit.
+//! Shared by the tests that compare two runs of a scene: a scene config from TOML text, a scene
+//! built and fed for a while, and a world's grains as exact text.
 
+use sandpile::dem::config::SceneConfig;
+use sandpile::dem::scene::{build_scene, Scene, TableDim};
 use sandpile::dem::{Dim, World};
 use std::collections::BTreeMap;
+use std::path::Path;
+
+/// A scene config from TOML text.
+pub fn config(text: &str) -> SceneConfig {
+    SceneConfig::from_toml(text, Path::new("test")).unwrap()
+}
+
+/// The scene of `cfg`, built and run (fed) for `time` [sqrt(d/g)].
+pub fn fed<D: TableDim>(cfg: &SceneConfig, time: f64) -> Scene<D> {
+    let mut s = build_scene::<D>(cfg).unwrap();
+    s.run(time, time, |_| {}).unwrap();
+    s
+}
 
 /// Every grain's state as exact text (`{:?}` of f64 reads back to the same bits), by id.
 pub fn grains_by_id<D: Dim>(w: &World<D>) -> BTreeMap<u32, String> {
