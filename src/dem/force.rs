@@ -49,6 +49,10 @@ pub struct Work<D: Dim> {
     pair_out: PairOut<D>,
     /// The dimension's batch of steady contacts (see [`SteadyBatch`]).
     steady: D::Steady,
+    /// The neighbour build whose touching flags `grains.n_contacts` counts (`None`: not counted
+    /// yet, or the grains, walls or wall contacts changed): the counts are kept up to date by
+    /// each evaluation's changes of touching, and counted afresh after a build.
+    counted: Option<u64>,
 }
 
 impl<D: Dim> Work<D> {
@@ -58,6 +62,12 @@ impl<D: Dim> Work<D> {
         self.wp.resize(n, D::AngVector::zero());
         self.dj.resize(n, D::Vector::zero());
         self.dl.resize(n, D::AngVector::zero());
+    }
+
+    /// Has the next evaluation count every grain's contacts afresh (after grains, walls or wall
+    /// contacts were changed other than by an evaluation).
+    pub fn recount_contacts(&mut self) {
+        self.counted = None;
     }
 
     /// Forgets the onset corrections (after the integrator applied them).
@@ -255,6 +265,13 @@ fn contact<D: Dim>(
 /// `gravity` [g] on every mobile grain, every listed pair, every wall contact. Fills `grains.f`,
 /// `grains.tau`, `grains.n_contacts`, and the onset corrections in `work`.
 ///
+/// `grains.n_contacts` is each grain's number of listed pairs and walls whose touching flag is
+/// set after the evaluation (a pair of plain sleepers keeps its flag: it still counts). It is not
+/// counted afresh at every step (that loop over every pair made a mostly sleeping pile's steps
+/// cost O(N)): after a neighbour build (or [`Work::recount_contacts`]) it is counted from the
+/// flags, and otherwise each flag the evaluation sets or clears adds or removes one, which gives
+/// the same counts.
+///
 /// With sleeping on (see [`crate::dem::sleep`]), a pair is evaluated only if one of its grains is
 /// awake or a boundary sleeper (`sleep.flag`); a skipped pair keeps its history and, if it was
 /// touching, still counts as a contact. Contacts with awake grains that begin or end mark the
@@ -298,7 +315,10 @@ pub fn evaluate<D: Dim>(
             gravity * m[i]
         };
         tau[i] = D::AngVector::zero();
-        nc[i] = 0;
+    }
+    if work.counted != Some(nl.builds) {
+        count_contacts(nc, inv_m, nl, wall_state);
+        work.counted = Some(nl.builds);
     }
     let sleeping = sleep.config.enabled;
     let flag = &sleep.flag[..n];
@@ -313,6 +333,7 @@ pub fn evaluate<D: Dim>(
         contacts,
         pair_out,
         steady,
+        counted: _,
     } = work;
     let (vp, wp) = (&vp[..n], &wp[..n]);
 
@@ -335,11 +356,8 @@ pub fn evaluate<D: Dim>(
             debug_assert!(j > i, "partner {j} of row {i} is not a later slot");
             let flag_j = flag[j];
             if flag_i | flag_j == 0 {
-                // Both asleep (or one fixed), neither on the boundary: frozen contact.
-                if states[k].touching {
-                    nc[i] += 1;
-                    nc[j] += 1;
-                }
+                // Both asleep (or one fixed), neither on the boundary: frozen contact (its flag,
+                // and so its count, stays).
                 continue;
             }
             let d = x[j] - xi;
@@ -350,13 +368,19 @@ pub fn evaluate<D: Dim>(
             let was_touching = state.touching;
             if dist2 >= rs * rs {
                 state.touching = false;
-                if sleeping && was_touching {
-                    sleep_contact_changed(wake, flag_i, flag_j, i, j);
+                if was_touching {
+                    nc[i] -= 1;
+                    nc[j] -= 1;
+                    if sleeping {
+                        sleep_contact_changed(wake, flag_i, flag_j, i, j);
+                    }
                 }
                 continue;
             }
-            nc[i] += 1;
-            nc[j] += 1;
+            if !was_touching {
+                nc[i] += 1;
+                nc[j] += 1;
+            }
             if sleeping && (flag_i ^ flag_j) & AWAKE != 0 {
                 sleep_touch(touches_awake, wake, flag_i, flag_j, i, j, was_touching);
             }
@@ -417,27 +441,56 @@ pub fn evaluate<D: Dim>(
             let state = &mut states[i];
             if flag[i] == 0 {
                 // A plain sleeper: frozen contact, as for grain pairs.
-                if state.touching {
-                    nc[i] += 1;
-                }
                 continue;
             }
             let Some(overlap) = wall.overlap(x[i], r[i]) else {
-                state.touching = false;
+                if state.touching {
+                    state.touching = false;
+                    nc[i] -= 1;
+                }
                 continue;
             };
+            if !state.touching {
+                nc[i] += 1;
+            }
             let nrm = -wall.normal;
             let ri = r[i];
             let v_rel = vp[i] + D::spin_velocity(wp[i], nrm * ri);
             let out = contact(p, dt, nrm, overlap, v_rel, wp[i], state);
             f[i] += out.force;
             tau[i] += out.n_cross_ft * ri;
-            nc[i] += 1;
             if let Some(o) = out.onset {
                 work_dj[i] += o.dj;
                 work_dl[i] += o.dl * ri;
 
                 work_onset.push(i as u32);
+            }
+        }
+    }
+}
+
+/// Counts each grain's touching pairs and walls from the flags (fixed grains have no wall
+/// contacts: the evaluation skips them).
+#[inline(never)]
+fn count_contacts<D: Dim>(
+    nc: &mut [u32],
+    inv_m: &[f64],
+    nl: &NeighborList<D>,
+    wall_state: &[Vec<PairState<D>>],
+) {
+    nc.fill(0);
+    for i in 0..nc.len() {
+        for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+            if nl.state[k].touching {
+                nc[i] += 1;
+                nc[nl.partner[k] as usize] += 1;
+            }
+        }
+    }
+    for states in wall_state {
+        for (i, s) in states.iter().enumerate().take(nc.len()) {
+            if s.touching && inv_m[i] != 0.0 {
+                nc[i] += 1;
             }
         }
     }

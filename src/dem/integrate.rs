@@ -217,6 +217,7 @@ impl<D: Dim> World<D> {
         self.walls.push(wall);
         self.wall_state
             .push(vec![PairState::default(); self.grains.len()]);
+        self.work.recount_contacts();
         self.forces_valid = false;
     }
 
@@ -240,6 +241,7 @@ impl<D: Dim> World<D> {
         self.sleep.retain(keep);
         self.sleep.rebuild_moving();
         self.work.resize(self.grains.len());
+        self.work.recount_contacts();
     }
 
     /// Replaces the grains wholesale (state files), with the grain-grain contact histories to
@@ -251,6 +253,7 @@ impl<D: Dim> World<D> {
             *s = vec![PairState::default(); self.grains.len()];
         }
         self.work.resize(self.grains.len());
+        self.work.recount_contacts();
         let g = &self.grains;
         self.sleep.reset((0..g.len()).map(|i| g.is_fixed(i)));
         self.sleep.rebuild_moving();
@@ -415,6 +418,7 @@ impl<D: Dim> World<D> {
                 };
             }
         }
+        self.work.recount_contacts();
     }
 
     /// Evaluates the forces at the current state without advancing (dt = 0: no tangential

@@ -389,6 +389,11 @@ pub fn update<D: Dim>(
             &mut grains.w[..n],
         );
         for i in 0..n {
+            // Only a sleeper marked for waking or on the boundary can wake (a boundary grain is
+            // asleep), so most grains of a sleeping pile are passed over by this one test.
+            if !wake_s[i] && flag[i] & BOUNDARY == 0 {
+                continue;
+            }
             if !asleep[i] {
                 continue;
             }
@@ -470,19 +475,16 @@ pub fn update<D: Dim>(
         );
         let inv_m = &grains.inv_m[..n];
         for i in 0..n {
-            // Fixed: inv_m = 0 (as `Grains::is_fixed`).
-            flag[i] = if inv_m[i] == 0.0 {
-                0
-            } else if !asleep[i] {
-                AWAKE
-            } else if touches_awake[i] && !(freezing && frozen[i]) {
-                BOUNDARY
-            } else {
-                0
-            };
-            touches_awake[i] = false;
-            wake[i] = false;
+            // Fixed (inv_m = 0, as `Grains::is_fixed`): 0; awake: AWAKE; a sleeper touching an
+            // awake grain (not frozen): BOUNDARY; else 0. In arithmetic, not branches, so that
+            // the loop over every grain compiles to vector instructions.
+            let mobile = (inv_m[i] != 0.0) as u8;
+            let awake = !asleep[i] as u8;
+            let boundary = (touches_awake[i] & !(freezing & frozen[i])) as u8;
+            flag[i] = mobile * (awake * AWAKE + (1 - awake) * boundary * BOUNDARY);
         }
+        touches_awake.fill(false);
+        wake.fill(false);
     }
     if changed {
         sleep.rebuild_moving();
