@@ -346,11 +346,21 @@ pub fn evaluate<D: Dim>(
     // (nothing else adds to those); the force of each contact (a new one at once, a steady one
     // through the dimension's batch) into `pair_out`; the sleep bookkeeping (flags only).
     for i in 0..n {
+        let flag_i = flag[i];
+        let (start, end) = (row_start[i] as usize, row_start[i + 1] as usize);
+        // A plain sleeper's row with only plain sleepers (or fixed grains) in it has nothing to
+        // evaluate: one tight test, so that the pair test below mostly sees rows it evaluates
+        // whole (where its branch is predictable).
+        if flag_i == 0
+            && all_partners[start..end]
+                .iter()
+                .all(|&j| flag[j as usize] == 0)
+        {
+            continue;
+        }
         let xi = x[i];
         let ri = r[i];
-        let flag_i = flag[i];
         let (vpi, wpi) = (vp[i], wp[i]);
-        let (start, end) = (row_start[i] as usize, row_start[i + 1] as usize);
         for k in start..end {
             let j = all_partners[k] as usize;
             debug_assert!(j > i, "partner {j} of row {i} is not a later slot");
@@ -377,10 +387,6 @@ pub fn evaluate<D: Dim>(
                 }
                 continue;
             }
-            if !was_touching {
-                nc[i] += 1;
-                nc[j] += 1;
-            }
             if sleeping && (flag_i ^ flag_j) & AWAKE != 0 {
                 sleep_touch(touches_awake, wake, flag_i, flag_j, i, j, was_touching);
             }
@@ -405,6 +411,9 @@ pub fn evaluate<D: Dim>(
             if was_touching {
                 steady.push(p, dt, pair, states, pair_out);
             } else {
+                // A new contact: one more for each grain.
+                nc[i] += 1;
+                nc[j] += 1;
                 let out = pair_contact(p, dt, &pair, state);
                 pair_out.force[c] = out.force;
                 pair_out.n_cross_ft[c] = out.n_cross_ft;

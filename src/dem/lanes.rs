@@ -208,6 +208,9 @@ impl SteadyBatch<D2> for Lanes2d {
         self.len = 0;
     }
 
+    // Always inlined, so that the caller's instruction set applies (the step is compiled for
+    // SSE2 and for AVX, see `World::step`) whatever the inliner would decide.
+    #[inline(always)]
     fn flush(
         &mut self,
         p: &ContactParams,
@@ -428,6 +431,9 @@ impl SteadyBatch<D3> for Lanes3d {
         self.len = 0;
     }
 
+    // Always inlined, so that the caller's instruction set applies (the step is compiled for
+    // SSE2 and for AVX, see `World::step`) whatever the inliner would decide.
+    #[inline(always)]
     fn flush(
         &mut self,
         p: &ContactParams,
