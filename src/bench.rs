@@ -504,6 +504,28 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
             note:
                 "w=30, H=30, T=2, sleep and freeze off; ours fed, LAMMPS unfed from the same state",
         });
+        // The same pile as the 3D experiments run it (Figs. 1, 6, 7: sleeping and the paper's
+        // freezing of long-buried grains on), after 30 untimed time units, so that grains still
+        // for the freeze time (20) are frozen. Time-to-solution, as for 2d_rest; not a goal line.
+        let mut frozen = SceneState::capture(&base, &cfg).restore();
+        frozen.world.set_sleep(crate::dem::sleep::SleepConfig {
+            enabled: true,
+            freeze: crate::dem::sleep::FreezeConfig {
+                enabled: true,
+                ..Default::default()
+            },
+            ..Default::default()
+        });
+        time_run(&mut frozen, 30.0)?;
+        let ours = time_run(&mut frozen, duration)?;
+        rows.push(Row {
+            name: "3d_flow_freeze",
+            ours,
+            lammps_rate,
+            lammps_wall: lt,
+            note: "the same with sleeping and freezing on (the 3D experiments' setting), 10 time \
+                   units after 30 untimed; ratio = LAMMPS time / our time for the same run",
+        });
     }
     let ratios: Vec<f64> = rows.iter().map(print_row).collect();
     let _ = std::fs::remove_dir_all(&dir);
