@@ -99,3 +99,28 @@ fn kept_counts_equal_the_flags_3d() {
         "only {changes} count changes: contacts were not exercised"
     );
 }
+
+/// Histories replaced on a world that has already stepped (`NeighborList::preload`, which restarts
+/// the list's build count): the counts are made afresh, not carried over from the old list. Two
+/// touching grains (one fixed), one step, the histories dropped, one more step: the pair is a
+/// new contact again, and each grain must count it once.
+#[test]
+fn replaced_histories_are_counted_afresh() {
+    use sandpile::dem::contact::ContactParams;
+    use sandpile::dem::integrate::{default_dt, D_MIN};
+    use sandpile::dem::{Linear, Vec2};
+    let p = ContactParams::PAPER_2D;
+    let mut w = World::<D2>::new(p, default_dt(&p, D_MIN), true);
+    w.add_grain(Vec2::new(0.0, 0.0), Vec2::zero(), 1.0, true);
+    w.add_grain(Vec2::new(0.0, 0.999), Vec2::zero(), 1.0, false);
+    w.step();
+    assert_eq!(w.grains.n_contacts, vec![1, 1]);
+    w.neighbors.preload(&[]);
+    w.step();
+    assert_eq!(
+        w.neighbors.touching().len(),
+        1,
+        "the grains no longer touch"
+    );
+    assert_eq!(w.grains.n_contacts, vec![1, 1], "the contact counted twice");
+}

@@ -49,9 +49,10 @@ pub struct Work<D: Dim> {
     pair_out: PairOut<D>,
     /// The dimension's batch of steady contacts (see [`SteadyBatch`]).
     steady: D::Steady,
-    /// The neighbour build whose touching flags `grains.n_contacts` counts (`None`: not counted
-    /// yet, or the grains, walls or wall contacts changed): the counts are kept up to date by
-    /// each evaluation's changes of touching, and counted afresh after a build.
+    /// The neighbour list generation ([`NeighborList::generation`]) whose touching flags
+    /// `grains.n_contacts` counts (`None`: not counted yet, or the grains, walls or wall contacts
+    /// changed): the counts are kept up to date by each evaluation's changes of touching, and
+    /// counted afresh after a build or preload.
     counted: Option<u64>,
 }
 
@@ -316,9 +317,9 @@ pub fn evaluate<D: Dim>(
         };
         tau[i] = D::AngVector::zero();
     }
-    if work.counted != Some(nl.builds) {
+    if work.counted != Some(nl.generation()) {
         count_contacts(nc, inv_m, nl, wall_state);
-        work.counted = Some(nl.builds);
+        work.counted = Some(nl.generation());
     }
     let sleeping = sleep.config.enabled;
     let flag = &sleep.flag[..n];

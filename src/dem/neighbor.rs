@@ -67,8 +67,11 @@ pub struct NeighborList<D: Dim> {
     pub partner: Vec<u32>,
     /// Contact state per listed pair.
     pub state: Vec<PairState<D>>,
-    /// Number of builds so far.
+    /// Number of builds so far (since the last [`NeighborList::preload`]).
     pub builds: u64,
+    /// Builds and preloads since the list was made, never reset: what a caller keeps to know
+    /// whether the list (its pairs or their touching flags) was replaced since it last looked.
+    generation: u64,
     x_at_build: Vec<D::Vector>,
     id_at_build: Vec<u32>,
     cell_of: Vec<u32>,
@@ -88,6 +91,7 @@ impl<D: Dim> NeighborList<D> {
             partner: Vec::new(),
             state: Vec::new(),
             builds: 0,
+            generation: 0,
             x_at_build: Vec::new(),
             id_at_build: Vec::new(),
             cell_of: Vec::new(),
@@ -111,6 +115,11 @@ impl<D: Dim> NeighborList<D> {
             .iter()
             .zip(&self.x_at_build)
             .any(|(&x, &x0)| (x - x0).norm2() > limit)
+    }
+
+    /// Builds and preloads since the list was made (never reset, unlike `builds`).
+    pub fn generation(&self) -> u64 {
+        self.generation
     }
 
     /// Positions at the last build (empty before the first, or after [`NeighborList::preload`]).
@@ -163,6 +172,7 @@ impl<D: Dim> NeighborList<D> {
         self.carry.clear();
         self.carry.extend(contacts.iter().copied());
         self.builds = 0;
+        self.generation += 1;
         self.x_at_build.clear();
     }
 
@@ -300,6 +310,7 @@ impl<D: Dim> NeighborList<D> {
         self.id_at_build.extend_from_slice(&grains.id);
         self.carry.clear();
         self.builds += 1;
+        self.generation += 1;
     }
 }
 
