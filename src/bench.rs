@@ -107,6 +107,19 @@ pub fn config_3d(
     .config()
 }
 
+/// Sleeping on with the default thresholds (`crate::dem::sleep`); `freeze` also turns on the
+/// paper's freezing of long-buried grains with its default criterion.
+fn sleeping(freeze: bool) -> crate::dem::sleep::SleepConfig {
+    crate::dem::sleep::SleepConfig {
+        enabled: true,
+        freeze: crate::dem::sleep::FreezeConfig {
+            enabled: freeze,
+            ..Default::default()
+        },
+        ..Default::default()
+    }
+}
+
 /// Runs `scene` for `duration` [sqrt(d/g)] and times it.
 pub fn time_run<D: Dim>(scene: &mut Scene<D>, duration: f64) -> Result<Measure, DemError> {
     let n_fixed = scene.world.grains.len() - scene.mobile_count();
@@ -441,10 +454,7 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
             note: "w=80, T=2, sleep off; ours fed, LAMMPS unfed from the same state (feeding not matched)",
         });
         let mut sleepy = SceneState::capture(&base, &cfg).restore();
-        sleepy.world.set_sleep(crate::dem::sleep::SleepConfig {
-            enabled: true,
-            ..Default::default()
-        });
+        sleepy.world.set_sleep(sleeping(false));
         let ours = time_run(&mut sleepy, duration)?;
         rows.push(Row {
             name: "2d_flow_sleep",
@@ -463,10 +473,7 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
         let base = warmed_scene_2d(&cfg, 400.0, &cache_dir())?;
         let duration = 320.0 * k;
         let mut scene = SceneState::capture(&base, &cfg).restore();
-        scene.world.set_sleep(crate::dem::sleep::SleepConfig {
-            enabled: true,
-            ..Default::default()
-        });
+        scene.world.set_sleep(sleeping(false));
         // A restored state has no contact counts and no sleepers: its first feed sees no pile
         // (the grain is released H above the table, not above the pile) and every grain starts
         // awake, which made the first timed period about half as long as the others
@@ -508,14 +515,7 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
         // freezing of long-buried grains on), after 30 untimed time units, so that grains still
         // for the freeze time (20) are frozen. Time-to-solution, as for 2d_rest; not a goal line.
         let mut frozen = SceneState::capture(&base, &cfg).restore();
-        frozen.world.set_sleep(crate::dem::sleep::SleepConfig {
-            enabled: true,
-            freeze: crate::dem::sleep::FreezeConfig {
-                enabled: true,
-                ..Default::default()
-            },
-            ..Default::default()
-        });
+        frozen.world.set_sleep(sleeping(true));
         time_run(&mut frozen, 30.0)?;
         let ours = time_run(&mut frozen, duration)?;
         rows.push(Row {
@@ -642,10 +642,7 @@ fn rest_variants(
     repeats: usize,
 ) -> Result<(), Box<dyn std::error::Error>> {
     use crate::dem::sleep::SleepConfig;
-    let default = SleepConfig {
-        enabled: true,
-        ..Default::default()
-    };
+    let default = sleeping(false);
     let variant = SleepConfig {
         time,
         wake_force,
@@ -723,10 +720,7 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
         let duration: f64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(40.0);
         let cfg = config_2d(80.0, 80.0);
         let mut scene = warmed_scene_2d(&cfg, 400.0, &cache_dir())?;
-        scene.world.set_sleep(crate::dem::sleep::SleepConfig {
-            enabled: true,
-            ..Default::default()
-        });
+        scene.world.set_sleep(sleeping(false));
         let m = time_run(&mut scene, duration)?;
         println!(
             "profile-rest: grains={} steps={} integrated={} wall={:.3}s rate={:.3e} pairs={} \
@@ -788,20 +782,12 @@ fn state_hash<D: Dim>(scene: &Scene<D>) -> String {
 /// optimisation that keeps every golden must leave these unchanged (`{:?}` of f64 prints the
 /// shortest text that reads back to the same bits).
 fn fingerprint() -> Result<(), Box<dyn std::error::Error>> {
-    let sleepy = |freeze: bool| crate::dem::sleep::SleepConfig {
-        enabled: true,
-        freeze: crate::dem::sleep::FreezeConfig {
-            enabled: freeze,
-            ..Default::default()
-        },
-        ..Default::default()
-    };
     let cfg = config_2d(80.0, 2.0);
     let base = warmed_scene_2d(&cfg, 100.0, &cache_dir())?;
     for sleep in [false, true] {
         let mut scene = SceneState::capture(&base, &cfg).restore();
         if sleep {
-            scene.world.set_sleep(sleepy(false));
+            scene.world.set_sleep(sleeping(false));
         }
         time_run(&mut scene, 2.0)?;
         println!("2d_flow sleep={sleep}: {}", state_hash(&scene));
@@ -809,7 +795,7 @@ fn fingerprint() -> Result<(), Box<dyn std::error::Error>> {
     let cfg = config_2d(80.0, 80.0);
     let base = warmed_scene_2d(&cfg, 400.0, &cache_dir())?;
     let mut scene = SceneState::capture(&base, &cfg).restore();
-    scene.world.set_sleep(sleepy(false));
+    scene.world.set_sleep(sleeping(false));
     time_run(&mut scene, 100.0)?;
     println!("2d_rest sleep=true: {}", state_hash(&scene));
     let cfg = config_3d(30.0, 2.0)?;
@@ -817,7 +803,7 @@ fn fingerprint() -> Result<(), Box<dyn std::error::Error>> {
     for sleep in [false, true] {
         let mut scene = SceneState::capture(&base, &cfg).restore();
         if sleep {
-            scene.world.set_sleep(sleepy(true));
+            scene.world.set_sleep(sleeping(true));
         }
         time_run(&mut scene, if sleep { 25.0 } else { 0.5 })?;
         println!("3d_flow sleep+freeze={sleep}: {}", state_hash(&scene));

@@ -5,9 +5,9 @@
 //! of the force sums). That a captured state continues bit-identically across sorts is in
 //! `tests/robust_checkpoint.rs`.
 
-use sandpile::dem::{Dim, Linear, World, D2, D3};
+use sandpile::dem::{Dim, Linear, World, D2};
 mod compare_runs;
-use compare_runs::{config, fed, grains_by_id};
+use compare_runs::{config, fed, grains_by_id, sleeping_pile_2d, wall_table_3d};
 
 fn wall_contacts_sorted<D: Dim>(w: &World<D>) -> Vec<String> {
     let mut c: Vec<String> = w.wall_contacts().iter().map(|c| format!("{c:?}")).collect();
@@ -77,9 +77,7 @@ fn check_relabelling<D: Dim>(world: &World<D>) -> usize {
 /// grains in flight): sorting relabels only.
 #[test]
 fn sort_is_a_relabelling_2d() {
-    let cfg =
-        config("width = 16\nduration = 1\nseed = 4\nfeed_interval = 2\n[sleep]\nenabled = true\n");
-    let s = fed::<D2>(&cfg, 8.0);
+    let s = sleeping_pile_2d();
     assert!(
         s.world.sleep.asleep.iter().any(|&a| a),
         "no grain sleeps: the sleep states were not exercised"
@@ -95,15 +93,7 @@ fn sort_is_a_relabelling_2d() {
 /// (~70 of ~83 mobile slots change).
 #[test]
 fn sort_is_a_relabelling_3d() {
-    let cfg = config(
-        "dim = 3\nwidth = 10\nrelease_height = 6\nrelease = \"above_table\"\nduration = 1\n\
-         seed = 2\nfeed_interval = 0.2\n[pile]\nfill_angle_deg = 25\nsettle_max_time = 5\n",
-    );
-    let s = fed::<D3>(&cfg, 3.0);
-    assert!(
-        !s.world.wall_contacts().is_empty(),
-        "no wall contact: the wall histories were not exercised"
-    );
+    let s = wall_table_3d(false);
     let moved = check_relabelling(&s.world);
     assert!(
         moved > 10,

@@ -9,11 +9,11 @@
 
 use sandpile::dem::scene::TableDim;
 use sandpile::dem::World;
-use sandpile::dem::{D2, D3};
+use sandpile::dem::D2;
 use std::collections::HashMap;
 #[allow(dead_code)] // this test does not need every helper
 mod compare_runs;
-use compare_runs::{config, fed};
+use compare_runs::{sleeping_pile_2d, wall_table_3d};
 
 /// The counts made from the touching flags, by grain id.
 fn counted_from_flags<D: TableDim>(w: &World<D>) -> HashMap<u32, u32> {
@@ -60,9 +60,7 @@ fn check<D: TableDim>(w: &mut World<D>, steps: usize) -> usize {
 /// 2D, w = 16 fed at T = 2 with sleeping on (feeding continues through the check).
 #[test]
 fn kept_counts_equal_the_flags_2d() {
-    let cfg =
-        config("width = 16\nduration = 1\nseed = 4\nfeed_interval = 2\n[sleep]\nenabled = true\n");
-    let mut s = fed::<D2>(&cfg, 8.0);
+    let mut s = sleeping_pile_2d();
     let mut changes = 0;
     let mut slept = 0;
     for _ in 0..8 {
@@ -83,16 +81,7 @@ fn kept_counts_equal_the_flags_2d() {
 /// 3D, a small wall table (w = 10), sleeping and freezing on.
 #[test]
 fn kept_counts_equal_the_flags_3d() {
-    let cfg = config(
-        "dim = 3\nwidth = 10\nrelease_height = 6\nrelease = \"above_table\"\nduration = 1\n\
-         seed = 2\nfeed_interval = 0.2\n[pile]\nfill_angle_deg = 25\nsettle_max_time = 5\n\
-         [sleep]\nenabled = true\n[sleep.freeze]\nenabled = true\n",
-    );
-    let mut s = fed::<D3>(&cfg, 3.0);
-    assert!(
-        !s.world.wall_contacts().is_empty(),
-        "no wall contact: the wall counts were not exercised"
-    );
+    let mut s = wall_table_3d(true);
     let changes = check(&mut s.world, 1000);
     assert!(
         changes > 5,

@@ -6,9 +6,9 @@
 //! says so).
 
 use sandpile::dem::scene::{Scene, TableDim};
-use sandpile::dem::{Dim, World, D2, D3};
+use sandpile::dem::{Dim, World};
 mod compare_runs;
-use compare_runs::{config, fed, grains_by_id};
+use compare_runs::{grains_by_id, sleeping_pile_2d, wall_table_3d};
 
 /// Every grain's state and every contact history as exact text.
 fn state<D: Dim>(w: &World<D>) -> Vec<String> {
@@ -49,9 +49,7 @@ fn compare<D: TableDim>(scene: &Scene<D>, steps: usize) -> (usize, usize) {
 /// 2D, w = 16 fed at T = 2 with sleeping on for 8 time units, then 2000 steps through each copy.
 #[test]
 fn step_copies_agree_2d() {
-    let cfg =
-        config("width = 16\nduration = 1\nseed = 4\nfeed_interval = 2\n[sleep]\nenabled = true\n");
-    let s = fed::<D2>(&cfg, 8.0);
+    let s = sleeping_pile_2d();
     let (slept, contacts) = compare(&s, 2000);
     assert!(slept > 0, "no grain slept: sleeping was not exercised");
     assert!(contacts > 20, "only {contacts} contacts: not a pile");
@@ -61,16 +59,7 @@ fn step_copies_agree_2d() {
 /// steps through each copy.
 #[test]
 fn step_copies_agree_3d() {
-    let cfg = config(
-        "dim = 3\nwidth = 10\nrelease_height = 6\nrelease = \"above_table\"\nduration = 1\n\
-         seed = 2\nfeed_interval = 0.2\n[pile]\nfill_angle_deg = 25\nsettle_max_time = 5\n\
-         [sleep]\nenabled = true\n[sleep.freeze]\nenabled = true\n",
-    );
-    let s = fed::<D3>(&cfg, 3.0);
-    assert!(
-        !s.world.wall_contacts().is_empty(),
-        "no wall contact: the wall histories were not exercised"
-    );
+    let s = wall_table_3d(true);
     let (_, contacts) = compare(&s, 1000);
     assert!(contacts > 20, "only {contacts} contacts: not a pile");
 }
