@@ -723,11 +723,12 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
         scene.world.set_sleep(sleeping(false));
         let m = time_run(&mut scene, duration)?;
         println!(
-            "profile-rest: grains={} steps={} integrated={} wall={:.3}s rate={:.3e} pairs={} \
-             builds={}",
+            "profile-rest: grains={} steps={} integrated={} flown={} wall={:.3}s rate={:.3e} \
+             pairs={} builds={}",
             m.grains,
             m.steps,
             m.steps_taken,
+            scene.world.flown,
             m.wall_s,
             m.rate(),
             scene.world.neighbors.len(),

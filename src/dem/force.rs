@@ -308,15 +308,7 @@ pub fn evaluate<D: Dim>(
         &mut grains.tau[..n],
         &mut grains.n_contacts[..n],
     );
-    for i in 0..n {
-        // Fixed: inv_m = 0 (as `Grains::is_fixed`).
-        f[i] = if inv_m[i] == 0.0 {
-            D::Vector::zero()
-        } else {
-            gravity * m[i]
-        };
-        tau[i] = D::AngVector::zero();
-    }
+    reset_forces::<D>(gravity, m, inv_m, f, tau);
     if work.counted != Some(nl.generation()) {
         count_contacts(nc, inv_m, nl, wall_state);
         work.counted = Some(nl.generation());
@@ -378,8 +370,9 @@ pub fn evaluate<D: Dim>(
             let state = &mut states[k];
             let was_touching = state.touching;
             if dist2 >= rs * rs {
-                state.touching = false;
+                // Stored only on a change: most listed pairs are apart and stay apart.
                 if was_touching {
+                    state.touching = false;
                     nc[i] -= 1;
                     nc[j] -= 1;
                     if sleeping {
@@ -476,6 +469,29 @@ pub fn evaluate<D: Dim>(
                 work_onset.push(i as u32);
             }
         }
+    }
+}
+
+/// Sets every grain's force to its weight `gravity * m` (zero for a fixed grain) and its torque to
+/// zero: where each evaluation starts.
+#[inline(always)]
+pub fn reset_forces<D: Dim>(
+    gravity: D::Vector,
+    m: &[f64],
+    inv_m: &[f64],
+    f: &mut [D::Vector],
+    tau: &mut [D::AngVector],
+) {
+    let n = f.len();
+    let (m, inv_m, tau) = (&m[..n], &inv_m[..n], &mut tau[..n]);
+    for i in 0..n {
+        // Fixed: inv_m = 0 (as `Grains::is_fixed`).
+        f[i] = if inv_m[i] == 0.0 {
+            D::Vector::zero()
+        } else {
+            gravity * m[i]
+        };
+        tau[i] = D::AngVector::zero();
     }
 }
 

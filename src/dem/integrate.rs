@@ -32,10 +32,10 @@
 use super::contact::{exact_collision, ContactParams};
 use super::dim::{Dim, Linear};
 use super::error::DemError;
-use super::force::{evaluate, Work};
+use super::force::{evaluate, reset_forces, Work};
 use super::grain::Grains;
 use super::neighbor::{NeighborList, PairState};
-use super::sleep::{self, SleepConfig, SleepRecord, SleepState, AWAKE};
+use super::sleep::{self, SleepConfig, SleepRecord, SleepState, AWAKE, BOUNDARY};
 use super::wall::Wall;
 
 /// Time steps per shortest collision in the default dt. Measured worst relative error of e over
@@ -62,6 +62,30 @@ pub const MAX_OVERLAP_FRACTION: f64 = 0.5;
 
 /// Steps between two guard scans inside [`World::step`].
 pub const GUARD_STEPS: u64 = 64;
+
+/// Smallest gap [d] left between a grain in free flight and everything else ([`World::fly`]):
+/// 0.05 d, far above the rounding of the gap's computation and a few steps of a fall from the
+/// paper's release heights at the default dt.
+pub const FLIGHT_MARGIN: f64 = 0.05;
+
+/// Steps [`World::fly`] waits after finding a grain too close to others for a free flight before
+/// it looks again (the look costs a pass over the grains): 64.
+pub const FLIGHT_RETRY_STEPS: u64 = 64;
+
+/// Velocity Verlet's first half for a velocity (or spin) `v` under acceleration `a`: the
+/// half-kicked `v + a dt/2` and the predicted end-of-step `v + a dt/2 + a dt/2`; `h` = dt/2.
+#[inline(always)]
+fn half_kick<T: Linear>(h: f64, v: T, a: T) -> (T, T) {
+    let v_half = v + a * h;
+    (v_half, v_half + a * h)
+}
+
+/// The closing kick of a half-kicked velocity (or spin) `v`: `v + (F dt/2 + J) / m` with the
+/// force `f` at the new positions and the onset impulse correction `j`; `h` = dt/2.
+#[inline(always)]
+fn closing_kick<T: Linear>(h: f64, v: T, f: T, j: T, inv_m: f64) -> T {
+    v + (f * h + j) * inv_m
+}
 
 /// Contact time [sqrt(d/g)] of two free grains of diameter `d_min` under `p` (the shortest in a
 /// scene whose smallest grains have that diameter): masses d^3, reduced mass d^3 / 2.
@@ -163,6 +187,11 @@ pub struct World<D: Dim> {
     /// done before the step whose count `steps` is a positive multiple of it; 0: never (default;
     /// the config's `sort_steps`).
     pub sort_every: u64,
+    /// Steps advanced by [`World::fly`] (one grain in free flight); a diagnostic, not kept in
+    /// state files.
+    pub flown: u64,
+    /// The step before which [`World::fly`] does not look for a free flight again.
+    fly_retry: u64,
     forces_valid: bool,
     /// The first guard violation found (see the module doc).
     trip: Option<(f64, String)>,
@@ -191,6 +220,8 @@ impl<D: Dim> World<D> {
             skipped: 0,
             sleep: SleepState::default(),
             sort_every: 0,
+            flown: 0,
+            fly_retry: 0,
             forces_valid: false,
             trip: None,
         }
@@ -485,21 +516,15 @@ impl<D: Dim> World<D> {
         if !self.forces_valid {
             self.refresh_forces();
         }
-        if self.sort_every > 0 && self.steps > 0 && self.steps.is_multiple_of(self.sort_every) {
+        if self.sort_due() {
             self.sort_by_cell();
         }
+        self.seed_fixed_velocities();
         let dt = self.dt;
         let h = 0.5 * dt;
         let g = &mut self.grains;
         let n = g.len();
         let moving = &self.sleep.moving[..];
-        // Fixed grains are seen by their contacts with their own (usually zero, possibly
-        // prescribed) velocities; sleeping ones keep vp = wp = 0.
-        for &i in &self.sleep.fixed {
-            let i = i as usize;
-            self.work.vp[i] = g.v[i];
-            self.work.wp[i] = g.w[i];
-        }
         // Drift the moving grains, and find the
         // largest displacement since the neighbour build on the way. Plain slices, so that the
         // compiler keeps their pointers in registers.
@@ -517,16 +542,14 @@ impl<D: Dim> World<D> {
         let mut max_d2 = 0.0f64;
         for &i in moving {
             let i = i as usize;
-            let a = f[i] * inv_m[i];
-            let v_half = v[i] + a * h;
+            let (v_half, vpi) = half_kick(h, v[i], f[i] * inv_m[i]);
             let xi = x[i] + v_half * dt;
             x[i] = xi;
             v[i] = v_half;
-            vp[i] = v_half + a * h;
-            let alpha = tau[i] * inv_i[i];
-            let w_half = w[i] + alpha * h;
+            vp[i] = vpi;
+            let (w_half, wpi) = half_kick(h, w[i], tau[i] * inv_i[i]);
             w[i] = w_half;
-            wp[i] = w_half + alpha * h;
+            wp[i] = wpi;
             if track {
                 max_d2 = max_d2.max((xi - x0[i]).norm2());
             }
@@ -552,8 +575,8 @@ impl<D: Dim> World<D> {
         let (dj, dl) = (&work.dj[..n], &work.dl[..n]);
         for &i in &self.sleep.moving {
             let i = i as usize;
-            v[i] += (f[i] * h + dj[i]) * inv_m[i];
-            w[i] += (tau[i] * h + dl[i]) * inv_i[i];
+            v[i] = closing_kick(h, v[i], f[i], dj[i], inv_m[i]);
+            w[i] = closing_kick(h, w[i], tau[i], dl[i], inv_i[i]);
         }
         work.clear_onset();
         if self.sleep.enabled() {
@@ -571,6 +594,132 @@ impl<D: Dim> World<D> {
         if self.steps.is_multiple_of(GUARD_STEPS) && self.trip.is_none() {
             self.trip = self.guard_scan();
         }
+    }
+
+    /// Whether the step about to be taken starts by sorting the grains ([`World::sort_every`]).
+    #[inline(always)]
+    fn sort_due(&self) -> bool {
+        self.sort_every > 0 && self.steps > 0 && self.steps.is_multiple_of(self.sort_every)
+    }
+
+    /// Fixed grains are seen by their contacts with their own (usually zero, possibly prescribed)
+    /// velocities; sleeping ones keep vp = wp = 0.
+    #[inline(always)]
+    fn seed_fixed_velocities(&mut self) {
+        for &i in &self.sleep.fixed {
+            let i = i as usize;
+            self.work.vp[i] = self.grains.v[i];
+            self.work.wp[i] = self.grains.w[i];
+        }
+    }
+
+    /// Advances by at most `max` steps a world in free flight: one grain awake (every other
+    /// asleep or fixed, no boundary sleeper), touching nothing and with more than
+    /// [`FLIGHT_MARGIN`] between it and every other grain and wall, as a fed grain falling onto a
+    /// sleeping pile. Each step does for that grain exactly the arithmetic of a full step (half
+    /// kick, drift, its weight as the evaluation would set it, closing kick, its still time), so
+    /// the result is the same to the bit; what it leaves out are the passes over every grain
+    /// and pair, which would find nothing to do. It stops before the grain's path would use up
+    /// its clearance, before a step that the full step must take (one that sorts the grains,
+    /// ends on a guard scan, or ends on a freeze check) and before a step at whose start
+    /// `stop(t)` holds (the caller's own events, a feed). Returns the steps taken: 0 when the
+    /// world is not in free flight (when for want of clearance, it waits [`FLIGHT_RETRY_STEPS`]
+    /// before looking again).
+    pub fn fly(&mut self, max: u64, stop: impl Fn(f64) -> bool) -> u64 {
+        if max == 0
+            || !self.forces_valid
+            || self.sleep.moving.len() != 1
+            || self.steps < self.fly_retry
+        {
+            return 0;
+        }
+        let i = self.sleep.moving[0] as usize;
+        let g = &self.grains;
+        let cfg = self.sleep.config;
+        let weight = self.gravity * g.m[i];
+        if g.n_contacts[i] != 0
+            || (cfg.enabled
+                && sleep::balanced::<D>(&cfg, g.m[i], g.r[i], weight, D::AngVector::zero()))
+        {
+            // Touching something, or its weight alone is below the force threshold (it could
+            // fall asleep in flight).
+            return 0;
+        }
+        if self.sleep.flag.iter().any(|&f| f & BOUNDARY != 0) {
+            // A boundary sleeper (it touched a grain awake at the last evaluation, which has
+            // since fallen asleep): the next full step evaluates its contacts, may wake it, and
+            // clears its flag (nothing awake touches it), so look again at the next step.
+            return 0;
+        }
+        let reach = match self.clearance(i) {
+            Some(c) if c > FLIGHT_MARGIN => c - FLIGHT_MARGIN,
+            _ => {
+                self.fly_retry = self.steps + FLIGHT_RETRY_STEPS;
+                return 0;
+            }
+        };
+        let (dt, h) = (self.dt, 0.5 * self.dt);
+        let freezing = cfg.enabled && cfg.freeze.enabled;
+        let x0 = g.x[i];
+        let mut k = 0;
+        while k < max {
+            let s = self.steps;
+            if self.sort_due()
+                || (s + 1).is_multiple_of(GUARD_STEPS)
+                || (freezing && sleep::freeze_check_due(&cfg, dt, s))
+                || stop(self.t)
+            {
+                break;
+            }
+            let g = &mut self.grains;
+            let (v_half, vpi) = half_kick(h, g.v[i], g.f[i] * g.inv_m[i]);
+            let xi = g.x[i] + v_half * dt;
+            if (xi - x0).norm2() >= reach * reach {
+                break;
+            }
+            let (w_half, wpi) = half_kick(h, g.w[i], g.tau[i] * g.inv_i[i]);
+            if k == 0 {
+                // The first step's evaluation resets every force (a sleeper's may still hold a
+                // contact it had as a boundary sleeper); later ones find them reset.
+                self.seed_fixed_velocities();
+                let g = &mut self.grains;
+                reset_forces::<D>(self.gravity, &g.m, &g.inv_m, &mut g.f, &mut g.tau);
+            }
+            let g = &mut self.grains;
+            let work = &mut self.work;
+            g.x[i] = xi;
+            work.vp[i] = vpi;
+            work.wp[i] = wpi;
+            g.v[i] = closing_kick(h, v_half, g.f[i], work.dj[i], g.inv_m[i]);
+            g.w[i] = closing_kick(h, w_half, g.tau[i], work.dl[i], g.inv_i[i]);
+            if cfg.enabled {
+                // Not still: its weight alone exceeds the force threshold (checked above).
+                self.sleep.still[i] = 0.0;
+            }
+            self.t += dt;
+            self.steps += 1;
+            k += 1;
+        }
+        self.flown += k;
+        k
+    }
+
+    /// The gap [d] between grain `i`'s surface and the nearest other grain's or wall's (a wall
+    /// taken as its whole plane); None if there is nothing else.
+    fn clearance(&self, i: usize) -> Option<f64> {
+        let g = &self.grains;
+        let xi = g.x[i];
+        let mut gap = f64::INFINITY;
+        for j in 0..g.len() {
+            if j != i {
+                gap = gap.min((g.x[j] - xi).norm() - g.r[j]);
+            }
+        }
+        for wall in &self.walls {
+            gap = gap.min((xi - wall.point).dot(wall.normal).abs());
+        }
+        let gap = gap - g.r[i];
+        gap.is_finite().then_some(gap)
     }
 
     /// Fails if any position or velocity has become non-finite (an unresolved collision).

@@ -61,6 +61,13 @@ pub struct Feeder {
     pub enabled: bool,
 }
 
+impl Feeder {
+    /// Whether a release is due at the step that starts at time `t` [sqrt(d/g)] (time step `dt`).
+    pub fn due(&self, t: f64, dt: f64) -> bool {
+        self.enabled && t + 0.5 * dt >= self.next_time
+    }
+}
+
 /// A world with a table, a feeder and removal: what experiments run.
 pub struct Scene<D: Dim> {
     /// Grains, walls, contacts, time.
@@ -246,14 +253,22 @@ impl<D: Dim> Scene<D> {
         }
     }
 
-    /// Advances by at most `max` steps: one step, or, when every grain sleeps
-    /// ([`World::is_still`]), as many skipped steps as pass before the next feed is due. Returns
-    /// the number of steps advanced (>= 1 when `max` >= 1).
+    /// Advances by at most `max` steps: when every grain sleeps ([`World::is_still`]), as many
+    /// skipped steps as pass before the next feed is due; when one grain flies free onto a
+    /// sleeping pile ([`World::fly`]), as many steps of it alone as pass before the next feed,
+    /// removal check or the end of its clearance; else one step. Each gives the bits of
+    /// [`Scene::step`] repeated. Returns the number of steps advanced (>= 1 when `max` >= 1).
     pub fn advance(&mut self, max: u64) -> u64 {
         let mut k = 0;
         while k < max && self.world.is_still() && !self.feed_due() {
             self.world.skip_still_step();
             k += 1;
+        }
+        if k == 0 && max > 0 {
+            // Stop before the step that ends on a removal check (the full step does it).
+            let to_check = REMOVAL_CHECK_STEPS - self.world.steps % REMOVAL_CHECK_STEPS;
+            let (feeder, dt) = (&self.feeder, self.world.dt);
+            k = self.world.fly(max.min(to_check - 1), |t| feeder.due(t, dt));
         }
         if k == 0 && max > 0 {
             self.step();
@@ -263,7 +278,7 @@ impl<D: Dim> Scene<D> {
     }
 
     fn feed_due(&self) -> bool {
-        self.feeder.enabled && self.world.t + 0.5 * self.world.dt >= self.feeder.next_time
+        self.feeder.due(self.world.t, self.world.dt)
     }
 
     /// Runs for `duration` [sqrt(d/g)], calling `sample` every `sample_dt` (at the first step whose

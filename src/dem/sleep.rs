@@ -437,11 +437,9 @@ pub fn update<D: Dim>(
         for &i in &sleep.moving {
             let i = i as usize;
             let (m, r) = (m[i], r[i]);
-            let fs = cfg.force * m;
             let is_still = v[i].norm2() < s2
                 && w[i].norm2() * (r * r) < s2
-                && f[i].norm2() < fs * fs
-                && tau[i].norm2() < fs * fs * (r * r);
+                && balanced::<D>(&cfg, m, r, f[i], tau[i]);
             if !is_still {
                 still[i] = 0.0;
                 continue;
@@ -459,11 +457,9 @@ pub fn update<D: Dim>(
             }
         }
     }
-    if freezing {
-        let every = ((cfg.freeze.check_interval / dt).round() as u64).max(1);
-        if step.is_multiple_of(every) {
-            changed |= freeze_check(sleep, grains, vp, wp, every as f64 * dt);
-        }
+    if freezing && freeze_check_due(&cfg, dt, step) {
+        let every = freeze_check_steps(&cfg, dt);
+        changed |= freeze_check(sleep, grains, vp, wp, every as f64 * dt);
     }
     {
         let (flag, asleep, touches_awake, wake, frozen) = (
@@ -489,6 +485,34 @@ pub fn update<D: Dim>(
     if changed {
         sleep.rebuild_moving();
     }
+}
+
+/// Whether a net force `f` [m g] and torque `tau` [m g d] on a grain of mass `m` [m] and radius
+/// `r` [d] are small enough for it to count as still (the force half of the sleep criterion).
+#[inline(always)]
+pub fn balanced<D: Dim>(
+    cfg: &SleepConfig,
+    m: f64,
+    r: f64,
+    f: D::Vector,
+    tau: D::AngVector,
+) -> bool {
+    let fs = cfg.force * m;
+    f.norm2() < fs * fs && tau.norm2() < fs * fs * (r * r)
+}
+
+/// Steps between two freeze checks at time step `dt`: `freeze.check_interval / dt`, rounded,
+/// at least 1.
+#[inline(always)]
+pub fn freeze_check_steps(cfg: &SleepConfig, dt: f64) -> u64 {
+    ((cfg.freeze.check_interval / dt).round() as u64).max(1)
+}
+
+/// Whether the step whose index is `step` (0 for the first) ends with a freeze check (freezing
+/// on or not).
+#[inline(always)]
+pub fn freeze_check_due(cfg: &SleepConfig, dt: f64, step: u64) -> bool {
+    step.is_multiple_of(freeze_check_steps(cfg, dt))
 }
 
 /// The freeze check (see the module doc), `interval` [sqrt(d/g)] after the previous one: freezes

@@ -216,12 +216,12 @@ fn sample_row(
     let mut s = 0;
     let mut particle_steps = 0u64;
     while s < per_sample {
+        // The grains awake at the start of an advance are those it moves at every step it
+        // takes (none when it skips the steps of a still scene).
         let awake = scene.world.sleep.moving.len() as u64;
-        let skipped = scene.world.skipped;
-        s += scene.advance(per_sample - s);
-        if scene.world.skipped == skipped {
-            particle_steps += awake;
-        }
+        let k = scene.advance(per_sample - s);
+        particle_steps += awake * k;
+        s += k;
     }
     scene.world.check_finite()?;
     let o = sample(&scene.world.grains, scene.world.t - t0);
