@@ -22,6 +22,11 @@
 //! - **A fully still scene** (every mobile grain asleep) does not step: [`crate::dem::scene::Scene`]
 //!   advances time and the step count to the next feed event (or sample) directly, with the same
 //!   repeated additions of dt as stepping, so feed and sample times stay exact.
+//! - **A lone grain in free flight** (the fed grain falling onto a sleeping pile: the only awake
+//!   grain, touching nothing, no boundary sleeper) is advanced alone by
+//!   [`crate::dem::integrate::World::fly`], with a full step's arithmetic for it and none of the
+//!   passes over the sleeping grains, until it comes within a margin of anything or a feed,
+//!   sample, guard, removal or freeze check is due: the same bits as stepping.
 //!
 //!
 //! # Freezing of long-buried grains (the paper's 3D cost saving; [`FreezeConfig`], off by default)
