@@ -11,8 +11,8 @@ use sandpile::dem::{Dim, World};
 mod compare_runs;
 use compare_runs::{config, fed, grains_by_id};
 
-/// Everything a step changes, as exact text: time, steps, every grain, every contact history,
-/// the sleep and feed counters.
+/// Everything a step changes, as exact text: time, steps, the grains' slot order, every grain,
+/// every contact history, the sleep and feed counters.
 fn state<D: TableDim>(s: &Scene<D>) -> Vec<String> {
     let w: &World<D> = &s.world;
     let sl = &w.sleep;
@@ -29,6 +29,7 @@ fn state<D: TableDim>(s: &Scene<D>) -> Vec<String> {
         s.stats.removed
     );
     std::iter::once(counters)
+        .chain(std::iter::once(format!("order {:?}", w.grains.id)))
         .chain(
             grains_by_id(w)
                 .into_iter()
@@ -87,29 +88,39 @@ fn assert_flew<D: Dim>(flown: u64, w: &World<D>) {
 }
 
 /// 2D, w = 16, fed every 12 from 20 d above the surface with sleeping on: the pile sleeps before
-/// each release, the grain falls alone for most of its 6 time units of flight.
+/// each release, the grain falls alone for most of its 6 time units of flight. The grains are
+/// sorted by cell every 1000 steps, so the flight must stop before each sort.
 #[test]
 fn flight_matches_full_steps_2d() {
-    let cfg =
-        config("width = 16\nduration = 1\nseed = 4\nfeed_interval = 12\n[sleep]\nenabled = true\n");
-    let (flown, s) = compare(|| fed::<sandpile::dem::D2>(&cfg, 20.0), 40.0, 20_000);
+    let cfg = config(
+        "width = 16\nduration = 1\nseed = 4\nfeed_interval = 12\nsort_steps = 1000\n\
+         [sleep]\nenabled = true\n",
+    );
+    let (flown, s) = compare(|| fed::<sandpile::dem::D2>(&cfg, 20.0), 40.0, 2_000);
     assert_flew(flown, &s.world);
 }
 
 /// 3D, the wall-disc table (w = 8, empty) fed every 20 from 8 d above it with sleeping and
 /// freezing on: each grain falls alone onto the wall or onto sleeping grains; the flight keeps
-/// its clearance to the wall and stops before every freeze check.
+/// its clearance to the wall and stops before every freeze check. The freeze depth (0.3 d, below
+/// any grain's radius, so every grain with a contact counts as buried) makes the checks count
+/// the sleepers' buried time, so a check flown over would show.
 #[test]
 fn flight_matches_full_steps_3d() {
     let cfg = config(
         "dim = 3\nwidth = 8\nrelease_height = 8\nrelease = \"above_table\"\nduration = 1\n\
          seed = 2\nfeed_interval = 20\n[pile]\nfill_angle_deg = 0\n\
-         [sleep]\nenabled = true\n[sleep.freeze]\nenabled = true\n",
+         [sleep]\nenabled = true\n[sleep.freeze]\nenabled = true\ndepth = 0.3\ntime = 30\n",
     );
-    let (flown, s) = compare(|| fed::<sandpile::dem::D3>(&cfg, 1.0), 60.0, 20_000);
+    let (flown, s) = compare(|| fed::<sandpile::dem::D3>(&cfg, 1.0), 60.0, 2_000);
     assert!(
         !s.world.walls().is_empty(),
         "no wall: the 3D table is not a wall"
+    );
+    let records = s.world.sleep.records(&s.world.grains.id);
+    assert!(
+        records.iter().any(|r| r.buried > 0.0),
+        "no grain counted as buried: the freeze checks were not exercised"
     );
     assert_flew(flown, &s.world);
 }

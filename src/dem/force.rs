@@ -71,6 +71,12 @@ impl<D: Dim> Work<D> {
         self.counted = None;
     }
 
+    /// Whether `grains.n_contacts` counts the touching flags of the list `nl` as it is now (else
+    /// the next evaluation counts them afresh).
+    pub fn counts_current(&self, nl: &NeighborList<D>) -> bool {
+        self.counted == Some(nl.generation())
+    }
+
     /// Forgets the onset corrections (after the integrator applied them).
     pub fn clear_onset(&mut self) {
         for &i in &self.onset {
@@ -309,7 +315,7 @@ pub fn evaluate<D: Dim>(
         &mut grains.n_contacts[..n],
     );
     reset_forces::<D>(gravity, m, inv_m, f, tau);
-    if work.counted != Some(nl.generation()) {
+    if !work.counts_current(nl) {
         count_contacts(nc, inv_m, nl, wall_state);
         work.counted = Some(nl.generation());
     }

@@ -614,7 +614,8 @@ impl<D: Dim> World<D> {
     }
 
     /// Advances by at most `max` steps a world in free flight: one grain awake (every other
-    /// asleep or fixed, no boundary sleeper), touching nothing and with more than
+    /// asleep or fixed, no boundary sleeper; the neighbour list and the contact counts those of
+    /// the grains as they are), touching nothing and with more than
     /// [`FLIGHT_MARGIN`] between it and every other grain and wall, as a fed grain falling onto a
     /// sleeping pile. Each step does for that grain exactly the arithmetic of a full step (half
     /// kick, drift, its weight as the evaluation would set it, closing kick, its still time), so
@@ -635,6 +636,13 @@ impl<D: Dim> World<D> {
         }
         let i = self.sleep.moving[0] as usize;
         let g = &self.grains;
+        if self.neighbors.x_at_build().len() != g.len()
+            || !self.work.counts_current(&self.neighbors)
+        {
+            // Grains were added or removed since the list was built, or the contacts are to be
+            // counted afresh: the next full step does both (and the counts are part of the state).
+            return 0;
+        }
         let cfg = self.sleep.config;
         let weight = self.gravity * g.m[i];
         if g.n_contacts[i] != 0
