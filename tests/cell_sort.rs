@@ -6,6 +6,7 @@
 //! `tests/robust_checkpoint.rs`.
 
 use sandpile::dem::{Dim, Linear, World, D2};
+#[allow(dead_code)] // this test does not need every helper
 mod compare_runs;
 use compare_runs::{config, fed, grains_by_id, sleeping_pile_2d, wall_table_3d};
 

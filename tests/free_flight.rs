@@ -9,7 +9,7 @@ use sandpile::dem::scene::{Scene, TableDim};
 use sandpile::dem::{Dim, World};
 #[allow(dead_code)] // the 2D sleeping pile and the 3D wall table are other tests' scenes
 mod compare_runs;
-use compare_runs::{config, fed, grains_by_id};
+use compare_runs::{config, fed, grains_and_contacts};
 
 /// Everything a step changes, as exact text: time, steps, the grains' slot order, every grain,
 /// every contact history, the sleep and feed counters.
@@ -30,13 +30,7 @@ fn state<D: TableDim>(s: &Scene<D>) -> Vec<String> {
     );
     std::iter::once(counters)
         .chain(std::iter::once(format!("order {:?}", w.grains.id)))
-        .chain(
-            grains_by_id(w)
-                .into_iter()
-                .map(|(id, text)| format!("{id} {text}")),
-        )
-        .chain(w.neighbors.touching().iter().map(|c| format!("{c:?}")))
-        .chain(w.wall_contacts().iter().map(|c| format!("{c:?}")))
+        .chain(grains_and_contacts(w))
         .collect()
 }
 

@@ -6,19 +6,8 @@
 //! says so).
 
 use sandpile::dem::scene::{Scene, TableDim};
-use sandpile::dem::{Dim, World};
 mod compare_runs;
-use compare_runs::{grains_by_id, sleeping_pile_2d, wall_table_3d};
-
-/// Every grain's state and every contact history as exact text.
-fn state<D: Dim>(w: &World<D>) -> Vec<String> {
-    grains_by_id(w)
-        .into_iter()
-        .map(|(id, text)| format!("{id} {text}"))
-        .chain(w.neighbors.touching().iter().map(|c| format!("{c:?}")))
-        .chain(w.wall_contacts().iter().map(|c| format!("{c:?}")))
-        .collect()
-}
+use compare_runs::{grains_and_contacts as state, sleeping_pile_2d, wall_table_3d};
 
 /// Continues `scene` for `steps` steps through each copy of the step; returns how many grains
 /// were asleep at some check and how many grain-grain contacts there were at the end.

@@ -1,6 +1,6 @@
 //! Shared by the tests that compare two runs of a scene: a scene config from TOML text, a scene
 //! built and fed for a while, the two scenes they share (a sleeping 2D pile, a 3D pile on a wall
-//! table), and a world's grains as exact text.
+//! table), and a world's grains and contacts as exact text.
 
 use sandpile::dem::config::SceneConfig;
 use sandpile::dem::scene::{build_scene, Scene, TableDim};
@@ -70,5 +70,15 @@ pub fn grains_by_id<D: Dim>(w: &World<D>) -> BTreeMap<u32, String> {
             );
             (g.id[i], text)
         })
+        .collect()
+}
+
+/// Every grain's state (by id) and every grain-grain and wall contact history, as exact text.
+pub fn grains_and_contacts<D: Dim>(w: &World<D>) -> Vec<String> {
+    grains_by_id(w)
+        .into_iter()
+        .map(|(id, text)| format!("{id} {text}"))
+        .chain(w.neighbors.touching().iter().map(|c| format!("{c:?}")))
+        .chain(w.wall_contacts().iter().map(|c| format!("{c:?}")))
         .collect()
 }
