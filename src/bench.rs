@@ -673,7 +673,9 @@ fn rest_variants(
 
 /// The bench program's entry point: `bench` (all scenes, with LAMMPS), `bench profile STEPS`,
 /// `bench profile3d STEPS` (only our 2D or 3D flowing scene, for a profiler), `bench
-/// profile-rest DURATION` (the 2D rest scene with sleeping, from its start), or `bench
+/// profile-rest DURATION` (the 2D rest scene with sleeping, from its start), `bench
+/// profile3d-freeze DURATION` (the 3D flowing scene with sleeping and freezing on, as the bench's
+/// 3d_flow_freeze row runs it: timed after 30 untimed time units), or `bench
 /// fingerprint` (hashes of short runs, to check that an optimisation changed no bit).
 pub fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -716,6 +718,27 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
         return Ok(());
     }
+    if args.first().map(String::as_str) == Some("profile3d-freeze") {
+        let duration: f64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(10.0);
+        let cfg = config_3d(30.0, 2.0)?;
+        let base = warmed_scene::<D3>(&cfg, 20.0, &cache_dir())?;
+        let mut scene = SceneState::capture(&base, &cfg).restore();
+        scene.world.set_sleep(sleeping(true));
+        time_run(&mut scene, 30.0)?;
+        let m = time_run(&mut scene, duration)?;
+        println!(
+            "profile3d-freeze: grains={} steps={} integrated={} wall={:.3}s rate={:.3e} \
+             awake={} frozen={}",
+            m.grains,
+            m.steps,
+            m.steps_taken,
+            m.wall_s,
+            m.rate(),
+            scene.world.sleep.moving.len(),
+            scene.world.sleep.frozen_count()
+        );
+        return Ok(());
+    }
     if args.first().map(String::as_str) == Some("profile-rest") {
         let duration: f64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(40.0);
         let cfg = config_2d(80.0, 80.0);
@@ -752,7 +775,8 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
         return rest_variants(num(1, "TIME")?, num(2, "WAKE_FORCE")?, repeats);
     }
     Err(
-        "usage: bench [profile STEPS | profile3d STEPS | profile-rest DURATION | fingerprint | \
+        "usage: bench [profile STEPS | profile3d STEPS | profile3d-freeze DURATION | \
+         profile-rest DURATION | fingerprint | \
          locality [REPEATS] | rest-variants TIME WAKE_FORCE [REPEATS]]"
             .into(),
     )
