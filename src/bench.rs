@@ -511,12 +511,8 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
             note:
                 "w=30, H=30, T=2, sleep and freeze off; ours fed, LAMMPS unfed from the same state",
         });
-        // The same pile as the 3D experiments run it (Figs. 1, 6, 7: sleeping and the paper's
-        // freezing of long-buried grains on), after 30 untimed time units, so that grains still
-        // for the freeze time (20) are frozen. Time-to-solution, as for 2d_rest; not a goal line.
-        let mut frozen = SceneState::capture(&base, &cfg).restore();
-        frozen.world.set_sleep(sleeping(true));
-        time_run(&mut frozen, 30.0)?;
+        // Time-to-solution, as for 2d_rest; not a goal line.
+        let mut frozen = freezing_scene_3d(&base, &cfg)?;
         let ours = time_run(&mut frozen, duration)?;
         rows.push(Row {
             name: "3d_flow_freeze",
@@ -534,6 +530,16 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
         ratios[0], ratios[2], ratios[3]
     );
     Ok(())
+}
+
+/// The bench's 3D pile `base` (made from `cfg`) as the 3D experiments run it (Figs. 1, 6, 7:
+/// sleeping and the paper's freezing of long-buried grains on), after 30 untimed time units, so
+/// that grains still for the freeze time (20) are frozen: the 3d_flow_freeze row's scene.
+fn freezing_scene_3d(base: &Scene<D3>, cfg: &SceneConfig) -> Result<Scene<D3>, DemError> {
+    let mut scene = SceneState::capture(base, cfg).restore();
+    scene.world.set_sleep(sleeping(true));
+    time_run(&mut scene, 30.0)?;
+    Ok(scene)
 }
 
 /// Times `duration` [sqrt(d/g)] from state `a` and from state `b`, `repeats` times each in the
@@ -674,8 +680,8 @@ fn rest_variants(
 /// The bench program's entry point: `bench` (all scenes, with LAMMPS), `bench profile STEPS`,
 /// `bench profile3d STEPS` (only our 2D or 3D flowing scene, for a profiler), `bench
 /// profile-rest DURATION` (the 2D rest scene with sleeping, from its start), `bench
-/// profile3d-freeze DURATION` (the 3D flowing scene with sleeping and freezing on, as the bench's
-/// 3d_flow_freeze row runs it: timed after 30 untimed time units), or `bench
+/// profile3d-freeze DURATION` (the bench's 3d_flow_freeze scene alone, [`freezing_scene_3d`]),
+/// or `bench
 /// fingerprint` (hashes of short runs, to check that an optimisation changed no bit).
 pub fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -722,9 +728,7 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
         let duration: f64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(10.0);
         let cfg = config_3d(30.0, 2.0)?;
         let base = warmed_scene::<D3>(&cfg, 20.0, &cache_dir())?;
-        let mut scene = SceneState::capture(&base, &cfg).restore();
-        scene.world.set_sleep(sleeping(true));
-        time_run(&mut scene, 30.0)?;
+        let mut scene = freezing_scene_3d(&base, &cfg)?;
         let m = time_run(&mut scene, duration)?;
         println!(
             "profile3d-freeze: grains={} steps={} integrated={} wall={:.3}s rate={:.3e} \
