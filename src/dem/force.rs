@@ -16,8 +16,11 @@
 //! The pairs are done in two passes: the first finds the contacts in list order and computes each
 //! one's force (a new contact at once, with its onset correction; the steady ones, touching since
 //! the last step, queued in the dimension's [`SteadyBatch`], which evaluates many at once in SIMD
-//! lanes, [`crate::dem::lanes`]); the second adds the forces to the grains in list order, so
-//! every sum is the one a single pass would make, bit for bit.
+//! lanes, [`crate::dem::lanes`]); the second adds the forces to the grains row by row in partner
+//! slot order, so every sum is the one a single pass over slot-ordered rows would make, bit for
+//! bit. (The 3D list orders a row's touching pairs first, see [`NeighborList`]; the few rows that
+//! have a contact in both of their runs are merged back into slot order, and so are the onset
+//! corrections.)
 //! This module knows the contact law's interface, not the integrator's or the neighbour search's
 //! insides.
 
@@ -45,6 +48,9 @@ pub struct Work<D: Dim> {
 
     /// The grains (i, j) of every pair in contact this step, in list order.
     contacts: Vec<(u32, u32)>,
+    /// This step's new contacts' onset corrections, in list order; added to `dj`, `dl` in partner
+    /// slot order after the pair pass.
+    onsets: Vec<PairOnset<D>>,
     /// Per contact (same order): the force on i [m g] and n x F_t [m g].
     pair_out: PairOut<D>,
     /// The dimension's batch of steady contacts (see [`SteadyBatch`]).
@@ -85,6 +91,20 @@ impl<D: Dim> Work<D> {
         }
         self.onset.clear();
     }
+}
+
+/// A new grain-grain contact's onset corrections, as the pair pass found them.
+#[derive(Clone, Copy, Debug)]
+struct PairOnset<D: Dim> {
+    /// The grains' slots.
+    i: u32,
+    j: u32,
+    /// The pair's index in the neighbour list.
+    k: u32,
+    /// Impulse on i [m sqrt(g d)] (on j: its negative).
+    dj: D::Vector,
+    /// Angular impulse per unit lever arm [m sqrt(g d)] (times r_i on i, r_j on j).
+    dl: D::AngVector,
 }
 
 /// The force on grain i of every pair in contact this step, in list order.
@@ -330,6 +350,7 @@ pub fn evaluate<D: Dim>(
         dl: work_dl,
         onset: work_onset,
         contacts,
+        onsets,
         pair_out,
         steady,
         counted: _,
@@ -339,6 +360,7 @@ pub fn evaluate<D: Dim>(
     let (row_start, all_partners) = (&nl.start[..n + 1], &nl.partner[..]);
     let states = &mut nl.state[..];
     contacts.clear();
+    onsets.clear();
     steady.clear();
 
     // First pass, in list order: which pairs touch; the contact counts and the onset corrections
@@ -418,28 +440,73 @@ pub fn evaluate<D: Dim>(
                 pair_out.force[c] = out.force;
                 pair_out.n_cross_ft[c] = out.n_cross_ft;
                 let o = out.onset.expect("a new contact has an onset correction");
-                work_dj[i] += o.dj;
-                work_dj[j] -= o.dj;
-                work_dl[i] += o.dl * ri;
-                work_dl[j] += o.dl * rj;
-                work_onset.push(i as u32);
-                work_onset.push(j as u32);
+                onsets.push(PairOnset {
+                    i: i as u32,
+                    j: j as u32,
+                    k: k as u32,
+                    dj: o.dj,
+                    dl: o.dl,
+                });
             }
         }
     }
     steady.flush(p, dt, states, pair_out);
 
-    // Second pass: the force sums, contact by contact in list order (the order of a single pass,
-    // so the same bits however the first pass evaluated the contacts).
+    // The onset corrections in partner slot order within each row (the list's runs may hold a
+    // row's new contacts out of that order): the order of a single pass over sorted rows.
+    if onsets
+        .windows(2)
+        .any(|w| (w[0].i, w[0].j) > (w[1].i, w[1].j))
+    {
+        onsets.sort_by_key(|o| (o.i, o.j));
+    }
+    for &PairOnset { i, j, k, dj, dl } in onsets.iter() {
+        if k >= nl.mid[i as usize] {
+            // A pair of the row's second run touches: the row's contacts may be out of partner
+            // slot order until the next build.
+            mark_late_row(&mut nl.late_rows, i);
+        }
+        let (i, j) = (i as usize, j as usize);
+        work_dj[i] += dj;
+        work_dj[j] -= dj;
+        work_dl[i] += dl * r[i];
+        work_dl[j] += dl * r[j];
+        work_onset.push(i as u32);
+        work_onset.push(j as u32);
+    }
+
+    // Second pass: the force sums, contact by contact, row by row in partner slot order (the
+    // order of a single pass over sorted rows, so the same bits however the list orders a row
+    // and the first pass evaluated the contacts). A row whose contacts lie in both of its runs
+    // is merged by partner slot; the others are in that order already.
     let used = contacts.len();
     let (pair_force, pair_ncf) = (&pair_out.force[..used], &pair_out.n_cross_ft[..used]);
-    for ((&(i, j), &force), &ncf) in contacts.iter().zip(pair_force).zip(pair_ncf) {
-        let (i, j) = (i as usize, j as usize);
-        f[i] += force;
-        tau[i] += ncf * r[i];
-        f[j] -= force;
-        tau[j] += ncf * r[j];
+    let contacts = &contacts[..used];
+    let mut next = 0;
+    for &row in nl.late_rows.iter() {
+        // The row's contacts (`contacts` is in row order), from `next` on.
+        let begin = next + contacts[next..].partition_point(|c| c.0 < row);
+        let end = begin + contacts[begin..].partition_point(|c| c.0 == row);
+        add_contacts::<D>(f, tau, r, contacts, pair_force, pair_ncf, next..begin);
+        // The second run's contacts start at the first descent of the partner slots (none: the
+        // row is in order).
+        let mid = (begin + 1..end)
+            .find(|&c| contacts[c].1 < contacts[c - 1].1)
+            .unwrap_or(end);
+        let (mut a, mut b) = (begin, mid);
+        while a < mid || b < end {
+            let c = if b == end || (a < mid && contacts[a].1 < contacts[b].1) {
+                a += 1;
+                a - 1
+            } else {
+                b += 1;
+                b - 1
+            };
+            add_contacts::<D>(f, tau, r, contacts, pair_force, pair_ncf, c..c + 1);
+        }
+        next = end;
     }
+    add_contacts::<D>(f, tau, r, contacts, pair_force, pair_ncf, next..used);
 
     for (w, wall) in walls.iter().enumerate() {
         let states = &mut wall_state[w][..n];
@@ -475,6 +542,37 @@ pub fn evaluate<D: Dim>(
                 work_onset.push(i as u32);
             }
         }
+    }
+}
+
+/// Adds row `i` to the list's rows whose second run has had a touching pair since the build
+/// ([`NeighborList::late_rows`], kept ascending without repeats). Called at a new contact only.
+#[inline(never)]
+fn mark_late_row(late_rows: &mut Vec<u32>, i: u32) {
+    if let Err(at) = late_rows.binary_search(&i) {
+        late_rows.insert(at, i);
+    }
+}
+
+/// Adds the forces of the contacts `range` (indices into `contacts` and the per-contact forces) to
+/// both grains of each, in that order.
+#[inline(always)]
+fn add_contacts<D: Dim>(
+    f: &mut [D::Vector],
+    tau: &mut [D::AngVector],
+    r: &[f64],
+    contacts: &[(u32, u32)],
+    force: &[D::Vector],
+    ncf: &[D::AngVector],
+    range: std::ops::Range<usize>,
+) {
+    let (contacts, force, ncf) = (&contacts[range.clone()], &force[range.clone()], &ncf[range]);
+    for ((&(i, j), &force), &ncf) in contacts.iter().zip(force).zip(ncf) {
+        let (i, j) = (i as usize, j as usize);
+        f[i] += force;
+        tau[i] += ncf * r[i];
+        f[j] -= force;
+        tau[j] += ncf * r[j];
     }
 }
 

@@ -797,7 +797,7 @@ impl<D: Dim> World<D> {
         // the next step rebuilds it, and the scan inside that step covers the pairs.
         if nl.start.len() == n + 1 && nl.x_at_build().len() == n {
             for i in 0..n {
-                for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+                for k in nl.row_in_order(i) {
                     if !nl.state[k].touching {
                         continue;
                     }
@@ -891,7 +891,7 @@ impl<D: Dim> World<D> {
         }
         let nl = &self.neighbors;
         for i in 0..nl.start.len().saturating_sub(1).min(g.len()) {
-            for k in nl.start[i] as usize..nl.start[i + 1] as usize {
+            for k in nl.row_in_order(i) {
                 let j = nl.partner[k] as usize;
                 let overlap = g.r[i] + g.r[j] - (g.x[j] - g.x[i]).norm();
                 if overlap > 0.0 {

@@ -56,13 +56,27 @@ pub struct PairState<D: Dim> {
 }
 
 /// A Verlet neighbour list in compressed-row form: the partners of slot i are
-/// `partner[start[i]..start[i + 1]]`, each with its `state`.
+/// `partner[start[i]..start[i + 1]]`, each with its `state`. In 3D a row is two runs, each in
+/// ascending slot order: first the partners that touched i when the list was built (`..mid[i]`),
+/// then the others (`mid[i]..`). Nearly every contact outlasts a list (the bench's 3D pile has
+/// ~4800 contacts and one new one every ten steps), so a loop over a row meets touching pairs and
+/// then apart ones, which a branch predictor follows; in slot order the touching test's outcome is
+/// close to random (half of the pile's listed pairs touch). A 2D row (about three partners) is one
+/// run in slot order (`mid[i]` is the row's end): there the two runs measured no gain. Whatever
+/// needs the pairs in slot order merges the two runs ([`NeighborList::row_in_order`]).
 #[derive(Clone, Debug)]
 pub struct NeighborList<D: Dim> {
     /// Skin [d]: extra distance beyond contact kept in the list.
     pub skin: f64,
     /// Row starts, length `n + 1`.
     pub start: Vec<u32>,
+    /// Where each row's second run (the partners not touching at the build; 3D only) starts,
+    /// length `n`.
+    pub mid: Vec<u32>,
+    /// The rows of which a second-run pair has begun to touch since the build, ascending without
+    /// repeats (kept by the force evaluation, which must then merge the row's two runs to sum its
+    /// contacts in partner slot order; emptied by a build).
+    pub late_rows: Vec<u32>,
     /// Partner slots, all greater than their row's slot.
     pub partner: Vec<u32>,
     /// Contact state per listed pair.
@@ -80,6 +94,8 @@ pub struct NeighborList<D: Dim> {
     carry: CarryMap<D::Tangent>,
     fill: Vec<u32>,
     row: Vec<u32>,
+    /// A row's partners not touching at the build, while the touching ones are listed.
+    apart: Vec<u32>,
 }
 
 impl<D: Dim> NeighborList<D> {
@@ -88,6 +104,8 @@ impl<D: Dim> NeighborList<D> {
         NeighborList {
             skin,
             start: vec![0],
+            mid: Vec::new(),
+            late_rows: Vec::new(),
             partner: Vec::new(),
             state: Vec::new(),
             builds: 0,
@@ -100,6 +118,7 @@ impl<D: Dim> NeighborList<D> {
             carry: CarryMap::default(),
             fill: Vec::new(),
             row: Vec::new(),
+            apart: Vec::new(),
         }
     }
 
@@ -130,6 +149,28 @@ impl<D: Dim> NeighborList<D> {
     /// The squared displacement beyond which the list may be incomplete: (skin / 2)^2 [d^2].
     pub fn rebuild_limit2(&self) -> f64 {
         0.25 * self.skin * self.skin
+    }
+
+    /// The list indices of row `i`'s pairs in ascending partner slot order (the two runs merged).
+    pub fn row_in_order(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
+        let (mut a, mid, mut b, end) = (
+            self.start[i] as usize,
+            self.mid[i] as usize,
+            self.mid[i] as usize,
+            self.start[i + 1] as usize,
+        );
+        std::iter::from_fn(move || {
+            let take_a = a < mid && (b == end || self.partner[a] < self.partner[b]);
+            if take_a {
+                a += 1;
+                Some(a - 1)
+            } else if b < end {
+                b += 1;
+                Some(b - 1)
+            } else {
+                None
+            }
+        })
     }
 
     /// Number of listed pairs.
@@ -195,6 +236,8 @@ impl<D: Dim> NeighborList<D> {
         }
         let n = grains.len();
         self.start.clear();
+        self.mid.clear();
+        self.late_rows.clear();
         self.partner.clear();
         self.state.clear();
         self.start.push(0);
@@ -286,17 +329,27 @@ impl<D: Dim> NeighborList<D> {
                 }
             }
             row.sort_unstable();
+            // In 3D the touching partners first, then the others (see the type's doc), each run
+            // in slot order; in 2D one run.
+            self.apart.clear();
             for &j in &row {
-                let psi = self.carry.get(&key(grains.id[i], grains.id[j as usize]));
-                self.partner.push(j);
-                self.state.push(match psi {
-                    Some(&psi) => PairState {
-                        psi,
-                        touching: true,
-                    },
-                    None => PairState::default(),
-                });
+                match self.carry.get(&key(grains.id[i], grains.id[j as usize])) {
+                    None if D::D == 3 => self.apart.push(j),
+                    psi => {
+                        self.partner.push(j);
+                        self.state.push(match psi {
+                            Some(&psi) => PairState {
+                                psi,
+                                touching: true,
+                            },
+                            None => PairState::default(),
+                        });
+                    }
+                }
             }
+            self.mid.push(self.partner.len() as u32);
+            self.partner.extend_from_slice(&self.apart);
+            self.state.resize(self.partner.len(), PairState::default());
             self.start.push(self.partner.len() as u32);
         }
         self.row = row;
@@ -390,6 +443,82 @@ mod tests {
         let mut n3 = NeighborList::<D3>::new(0.3);
         n3.build(&g3);
         assert_eq!(listed(&n3), brute(&g3, 0.3));
+    }
+
+    /// A list of `g` whose pairs were marked touching at random (half of them) and then rebuilt
+    /// (carrying the marks).
+    fn rebuilt_with_random_touching<D: Dim>(
+        g: &Grains<D>,
+        rng: &mut ChaCha8Rng,
+    ) -> NeighborList<D> {
+        let mut nl = NeighborList::<D>::new(0.3);
+        nl.build(g);
+        for k in 0..nl.len() {
+            nl.state[k].touching = rng.random_bool(0.5);
+        }
+        let touching_before = nl.touching();
+        nl.build(g);
+        assert_eq!(nl.touching(), touching_before);
+        nl
+    }
+
+    /// A 3D row is two runs, each ascending by partner slot: the pairs carried as touching, then
+    /// the others; `row_in_order` gives the row in slot order. A 2D row is one run.
+    #[test]
+    fn rows_list_touching_pairs_first() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let mut g: Grains<D3> = Grains::default();
+        for _ in 0..300 {
+            g.push(
+                Vec3::new(
+                    rng.random_range(-3.0..3.0),
+                    rng.random_range(-3.0..3.0),
+                    rng.random_range(0.0..3.0),
+                ),
+                Vec3::zero(),
+                rng.random_range(0.8..1.0),
+                false,
+            );
+        }
+        let nl = rebuilt_with_random_touching(&g, &mut rng);
+        let mut both_runs = 0;
+        for i in 0..g.len() {
+            let (start, mid, end) = (
+                nl.start[i] as usize,
+                nl.mid[i] as usize,
+                nl.start[i + 1] as usize,
+            );
+            assert!(start <= mid && mid <= end);
+            assert!((start..mid).all(|k| nl.state[k].touching));
+            assert!((mid..end).all(|k| !nl.state[k].touching));
+            for run in [start..mid, mid..end] {
+                let slots = &nl.partner[run];
+                assert!(slots.windows(2).all(|w| w[0] < w[1]), "row {i}: {slots:?}");
+            }
+            both_runs += (start < mid && mid < end) as usize;
+            let ordered: Vec<u32> = nl.row_in_order(i).map(|k| nl.partner[k]).collect();
+            let mut expected = nl.partner[start..end].to_vec();
+            expected.sort_unstable();
+            assert_eq!(ordered, expected, "row {i}");
+        }
+        assert!(both_runs > 50, "only {both_runs} rows with both runs");
+        assert!(nl.late_rows.is_empty());
+
+        let mut g2: Grains<D2> = Grains::default();
+        for _ in 0..300 {
+            g2.push(
+                Vec2::new(rng.random_range(-8.0..8.0), rng.random_range(0.0..8.0)),
+                Vec2::zero(),
+                rng.random_range(0.8..1.0),
+                false,
+            );
+        }
+        let nl2 = rebuilt_with_random_touching(&g2, &mut rng);
+        for i in 0..g2.len() {
+            assert_eq!(nl2.mid[i], nl2.start[i + 1], "2D row {i} is not one run");
+            let slots = &nl2.partner[nl2.start[i] as usize..nl2.start[i + 1] as usize];
+            assert!(slots.windows(2).all(|w| w[0] < w[1]), "row {i}: {slots:?}");
+        }
     }
 
     /// Touching pairs keep their tangential displacement when the list is rebuilt after grains are
