@@ -1,6 +1,7 @@
 //! The steady contacts evaluated many at once: a batch of up to [`LANES_BATCH`] contacts kept as
-//! a structure of arrays and run through one branch-free loop, which the compiler turns into
-//! packed code: four contacts per instruction with AVX where the CPU has it (detected at run
+//! a structure of arrays and run through branch-free loops (one in 2D; three in 3D, so that the
+//! 3D law's chain of square roots and divisions overlaps across contacts), which the compiler
+//! turns into packed code: four contacts per instruction with AVX where the CPU has it (detected at run
 //! time), else two with SSE2 (x86-64's baseline); on other targets whatever the compiler makes of
 //! the same loop (NEON's two lanes on aarch64, or one contact at a time).
 //!
@@ -287,111 +288,153 @@ impl LaneLoop for Lanes3d {
     /// skips two square roots where [`surely_below`](crate::dem::contact) proves the comparison
     /// they feed; here both are always taken and compared, which by that proof gives the same
     /// outcome, so the same bits.
+    ///
+    /// A contact's arithmetic is one chain through four square roots and four divisions, each
+    /// waiting for the last (about 170 cycles of latency), so one loop over the whole law was
+    /// bound by that chain, not by the divider's throughput. It is split into three loops, each
+    /// through one square root and one division; a loop's lanes are independent, so the CPU
+    /// overlaps many of them. The loops hand their results on in the batch's input arrays, which
+    /// are spent by then (each array's new content is named where it is written).
     #[inline(always)]
     fn run_lanes(&mut self, p: &ContactParams, dt: f64) {
         let n = self.len;
         let (neg_k_n, eta_n, neg_k_t, k_t, mu, eta_t) =
             (-p.k_n, p.eta_n, -p.k_t, p.k_t, p.mu, p.eta_t);
-        let [dx, dy, dz] = &self.d;
-        let [vix, viy, viz] = &self.vi;
-        let [vjx, vjy, vjz] = &self.vj;
-        let [wix, wiy, wiz] = &self.wi;
-        let [wjx, wjy, wjz] = &self.wj;
-        let (dist2, ri, rj) = (&self.dist2, &self.ri, &self.rj);
-        let [psx, psy, psz] = &mut self.psi;
-        let [fx, fy, fz] = &mut self.f;
-        let [cx, cy, cz] = &mut self.ncf;
-        for l in 0..n {
-            // pair_contact: n = d * (1 / dist).
-            let dist = dist2[l].sqrt();
-            let inv = 1.0 / dist;
-            let (nx, ny, nz) = (dx[l] * inv, dy[l] * inv, dz[l] * inv);
-            // v_rel = (v_i + w_i x (n r_i)) - (v_j + w_j x (n (-r_j))); a x b =
-            // (a_y b_z - a_z b_y, a_z b_x - a_x b_z, a_x b_y - a_y b_x).
-            let (rix, riy, riz) = (nx * ri[l], ny * ri[l], nz * ri[l]);
-            let neg_rj = -rj[l];
-            let (rjx, rjy, rjz) = (nx * neg_rj, ny * neg_rj, nz * neg_rj);
-            let ax = vix[l] + (wiy[l] * riz - wiz[l] * riy);
-            let ay = viy[l] + (wiz[l] * rix - wix[l] * riz);
-            let az = viz[l] + (wix[l] * riy - wiy[l] * rix);
-            let bx = vjx[l] + (wjy[l] * rjz - wjz[l] * rjy);
-            let by = vjy[l] + (wjz[l] * rjx - wjx[l] * rjz);
-            let bz = vjz[l] + (wjx[l] * rjy - wjy[l] * rjx);
-            let (vrx, vry, vrz) = (ax - bx, ay - by, az - bz);
-            let overlap = (ri[l] + rj[l]) - dist;
-            let (ssx, ssy, ssz) = (wix[l] + wjx[l], wiy[l] + wjy[l], wiz[l] + wjz[l]);
-            // contact: v_n = v_rel . n, v_t = v_rel - n v_n, F_n = min(-k_n X - eta_n v_n, 0).
-            let v_n = 0.0 + vrx * nx + vry * ny + vrz * nz;
-            let (vtx, vty, vtz) = (vrx - nx * v_n, vry - ny * v_n, vrz - nz * v_n);
-            let f = neg_k_n * overlap - eta_n * v_n;
-            let f_n = if f < 0.0 { f } else { 0.0 };
-            // tangential_force_3d, 1: transport_psi with twist = 0.5 (spin_sum . n) dt.
-            let twist = 0.5 * (0.0 + ssx * nx + ssy * ny + ssz * nz) * dt;
-            let (px, py, pz) = (psx[l], psy[l], psz[l]);
-            let len2 = 0.0 + px * px + py * py + pz * pz;
-            let tx = px + (ny * pz - nz * py) * twist;
-            let ty = py + (nz * px - nx * pz) * twist;
-            let tz = pz + (nx * py - ny * px) * twist;
-            let tn = 0.0 + tx * nx + ty * ny + tz * nz;
-            let (qx, qy, qz) = (tx - nx * tn, ty - ny * tn, tz - nz * tn);
-            let p2 = 0.0 + qx * qx + qy * qy + qz * qz;
-            let scale = (len2 / p2).sqrt();
-            // len2 = 0: Psi as it is; p2 = 0: dropped; else the projection rescaled.
-            let (keep_psi, drop_psi) = (len2 == 0.0, p2 == 0.0);
-            let moved = |p: f64, q: f64| {
-                if keep_psi {
-                    p
-                } else if drop_psi {
-                    0.0
-                } else {
-                    q * scale
-                }
-            };
-            // 2: accumulate; 3: cap the spring at the Coulomb bound.
-            let sx = moved(px, qx) + vtx * dt;
-            let sy = moved(py, qy) + vty * dt;
-            let sz = moved(pz, qz) + vtz * dt;
-            let bound = mu * f_n.abs();
-            let s2 = 0.0 + sx * sx + sy * sy + sz * sz;
-            let spring = k_t * s2.sqrt();
-            // if spring > bound: Psi *= bound / spring if bound > 0, else Psi = 0.
-            let (over, positive, cut) = (spring > bound, bound > 0.0, bound / spring);
-            let capped = |s: f64| {
-                if !over {
-                    s
-                } else if positive {
-                    s * cut
-                } else {
-                    0.0
-                }
-            };
-            let (sx, sy, sz) = (capped(sx), capped(sy), capped(sz));
-            // dt = 0 (the refresh after a load) leaves the record as it was.
-            let advance = dt > 0.0;
-            psx[l] = if advance { sx } else { px };
-            psy[l] = if advance { sy } else { py };
-            psz[l] = if advance { sz } else { pz };
-            // 4: F~_t = -k_t Psi - eta_t v_t, capped at mu |F_n|.
-            let (gx, gy, gz) = (
-                sx * neg_k_t - vtx * eta_t,
-                sy * neg_k_t - vty * eta_t,
-                sz * neg_k_t - vtz * eta_t,
-            );
-            let mag = (0.0 + gx * gx + gy * gy + gz * gz).sqrt();
-            let slide = bound / mag;
-            let within = mag <= bound;
-            let (ftx, fty, ftz) = (
-                if within { gx } else { gx * slide },
-                if within { gy } else { gy * slide },
-                if within { gz } else { gz * slide },
-            );
-            // force = n F_n + F_t; n x F_t.
-            fx[l] = nx * f_n + ftx;
-            fy[l] = ny * f_n + fty;
-            fz[l] = nz * f_n + ftz;
-            cx[l] = ny * ftz - nz * fty;
-            cy[l] = nz * ftx - nx * ftz;
-            cz[l] = nx * fty - ny * ftx;
+        // 1: the normal, the slip, F_n and Psi transported up to its rescale.
+        {
+            // In: x_j - x_i; out: the unit normal n.
+            let [dx, dy, dz] = &mut self.d;
+            // In: the velocities; out: the tangential slip v_t (vi) and the transported Psi's
+            // projection q (vj).
+            let [vix, viy, viz] = &mut self.vi;
+            let [vjx, vjy, vjz] = &mut self.vj;
+            let [wix, wiy, wiz] = &self.wi;
+            let [wjx, wjy, wjz] = &self.wj;
+            // In: |x_j - x_i|^2 and the radii; out: F_n (dist2), |q|^2 (ri), |Psi|^2 (rj).
+            let (dist2, ri, rj) = (&mut self.dist2, &mut self.ri, &mut self.rj);
+            let [psx, psy, psz] = &self.psi;
+            for l in 0..n {
+                // pair_contact: n = d * (1 / dist).
+                let dist = dist2[l].sqrt();
+                let inv = 1.0 / dist;
+                let (nx, ny, nz) = (dx[l] * inv, dy[l] * inv, dz[l] * inv);
+                // v_rel = (v_i + w_i x (n r_i)) - (v_j + w_j x (n (-r_j))); a x b =
+                // (a_y b_z - a_z b_y, a_z b_x - a_x b_z, a_x b_y - a_y b_x).
+                let (rix, riy, riz) = (nx * ri[l], ny * ri[l], nz * ri[l]);
+                let neg_rj = -rj[l];
+                let (rjx, rjy, rjz) = (nx * neg_rj, ny * neg_rj, nz * neg_rj);
+                let ax = vix[l] + (wiy[l] * riz - wiz[l] * riy);
+                let ay = viy[l] + (wiz[l] * rix - wix[l] * riz);
+                let az = viz[l] + (wix[l] * riy - wiy[l] * rix);
+                let bx = vjx[l] + (wjy[l] * rjz - wjz[l] * rjy);
+                let by = vjy[l] + (wjz[l] * rjx - wjx[l] * rjz);
+                let bz = vjz[l] + (wjx[l] * rjy - wjy[l] * rjx);
+                let (vrx, vry, vrz) = (ax - bx, ay - by, az - bz);
+                let overlap = (ri[l] + rj[l]) - dist;
+                let (ssx, ssy, ssz) = (wix[l] + wjx[l], wiy[l] + wjy[l], wiz[l] + wjz[l]);
+                // contact: v_n = v_rel . n, v_t = v_rel - n v_n, F_n = min(-k_n X - eta_n v_n, 0).
+                let v_n = 0.0 + vrx * nx + vry * ny + vrz * nz;
+                let (vtx, vty, vtz) = (vrx - nx * v_n, vry - ny * v_n, vrz - nz * v_n);
+                let f = neg_k_n * overlap - eta_n * v_n;
+                let f_n = if f < 0.0 { f } else { 0.0 };
+                // tangential_force_3d, 1: transport_psi with twist = 0.5 (spin_sum . n) dt.
+                let twist = 0.5 * (0.0 + ssx * nx + ssy * ny + ssz * nz) * dt;
+                let (px, py, pz) = (psx[l], psy[l], psz[l]);
+                let len2 = 0.0 + px * px + py * py + pz * pz;
+                let tx = px + (ny * pz - nz * py) * twist;
+                let ty = py + (nz * px - nx * pz) * twist;
+                let tz = pz + (nx * py - ny * px) * twist;
+                let tn = 0.0 + tx * nx + ty * ny + tz * nz;
+                let (qx, qy, qz) = (tx - nx * tn, ty - ny * tn, tz - nz * tn);
+                let p2 = 0.0 + qx * qx + qy * qy + qz * qz;
+                (dx[l], dy[l], dz[l]) = (nx, ny, nz);
+                (vix[l], viy[l], viz[l]) = (vtx, vty, vtz);
+                (vjx[l], vjy[l], vjz[l]) = (qx, qy, qz);
+                (dist2[l], ri[l], rj[l]) = (f_n, p2, len2);
+            }
+        }
+        // 2: Psi rescaled, accumulated and capped at the Coulomb bound; the trial force.
+        {
+            let [vtx, vty, vtz] = &self.vi;
+            let [qx, qy, qz] = &self.vj;
+            let (f_n, p2, len2) = (&self.dist2, &self.ri, &self.rj);
+            // In: Psi; out: the new Psi.
+            let [psx, psy, psz] = &mut self.psi;
+            // Out: the trial force F~_t (wi).
+            let [gx, gy, gz] = &mut self.wi;
+            for l in 0..n {
+                let scale = (len2[l] / p2[l]).sqrt();
+                // len2 = 0: Psi as it is; p2 = 0: dropped; else the projection rescaled.
+                let (keep_psi, drop_psi) = (len2[l] == 0.0, p2[l] == 0.0);
+                let moved = |p: f64, q: f64| {
+                    if keep_psi {
+                        p
+                    } else if drop_psi {
+                        0.0
+                    } else {
+                        q * scale
+                    }
+                };
+                let (px, py, pz) = (psx[l], psy[l], psz[l]);
+                // 2: accumulate; 3: cap the spring at the Coulomb bound.
+                let sx = moved(px, qx[l]) + vtx[l] * dt;
+                let sy = moved(py, qy[l]) + vty[l] * dt;
+                let sz = moved(pz, qz[l]) + vtz[l] * dt;
+                let bound = mu * f_n[l].abs();
+                let s2 = 0.0 + sx * sx + sy * sy + sz * sz;
+                let spring = k_t * s2.sqrt();
+                // if spring > bound: Psi *= bound / spring if bound > 0, else Psi = 0.
+                let (over, positive, cut) = (spring > bound, bound > 0.0, bound / spring);
+                let capped = |s: f64| {
+                    if !over {
+                        s
+                    } else if positive {
+                        s * cut
+                    } else {
+                        0.0
+                    }
+                };
+                let (sx, sy, sz) = (capped(sx), capped(sy), capped(sz));
+                // dt = 0 (the refresh after a load) leaves the record as it was.
+                let advance = dt > 0.0;
+                psx[l] = if advance { sx } else { px };
+                psy[l] = if advance { sy } else { py };
+                psz[l] = if advance { sz } else { pz };
+                // 4: F~_t = -k_t Psi - eta_t v_t (capped below).
+                (gx[l], gy[l], gz[l]) = (
+                    sx * neg_k_t - vtx[l] * eta_t,
+                    sy * neg_k_t - vty[l] * eta_t,
+                    sz * neg_k_t - vtz[l] * eta_t,
+                );
+            }
+        }
+        // 3: F~_t capped at mu |F_n|; the force and n x F_t.
+        {
+            let [nx, ny, nz] = &self.d;
+            let [gx, gy, gz] = &self.wi;
+            let f_n = &self.dist2;
+            let [fx, fy, fz] = &mut self.f;
+            let [cx, cy, cz] = &mut self.ncf;
+            for l in 0..n {
+                let bound = mu * f_n[l].abs();
+                let (gx, gy, gz) = (gx[l], gy[l], gz[l]);
+                let mag = (0.0 + gx * gx + gy * gy + gz * gz).sqrt();
+                let slide = bound / mag;
+                let within = mag <= bound;
+                let (ftx, fty, ftz) = (
+                    if within { gx } else { gx * slide },
+                    if within { gy } else { gy * slide },
+                    if within { gz } else { gz * slide },
+                );
+                // force = n F_n + F_t; n x F_t.
+                let (nx, ny, nz, f_n) = (nx[l], ny[l], nz[l], f_n[l]);
+                fx[l] = nx * f_n + ftx;
+                fy[l] = ny * f_n + fty;
+                fz[l] = nz * f_n + ftz;
+                cx[l] = ny * ftz - nz * fty;
+                cy[l] = nz * ftx - nx * ftz;
+                cz[l] = nx * fty - ny * ftx;
+            }
         }
     }
 }
