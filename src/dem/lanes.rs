@@ -1,7 +1,7 @@
 //! The steady contacts evaluated many at once: a batch of up to [`LANES_BATCH`] contacts kept as
-//! a structure of arrays and run through branch-free loops (one in 2D; three in 3D, so that the
-//! 3D law's chain of square roots and divisions overlaps across contacts), which the compiler
-//! turns into packed code: four contacts per instruction with AVX where the CPU has it (detected at run
+//! a structure of arrays and run through branch-free loops (two in 2D, three in 3D, so that the
+//! law's chain of square roots and divisions overlaps across contacts), which the compiler turns
+//! into packed code: four contacts per instruction with AVX where the CPU has it (detected at run
 //! time), else two with SSE2 (x86-64's baseline); on other targets whatever the compiler makes of
 //! the same loop (NEON's two lanes on aarch64, or one contact at a time).
 //!
@@ -111,47 +111,60 @@ impl Default for Lanes2d {
 
 impl LaneLoop for Lanes2d {
     /// Runs the queued contacts: the arithmetic of `force::steady_contact::<D2>` lane by lane
-    /// (the comments name the scalar expressions each line repeats).
+    /// (the comments name the scalar expressions each line repeats), in two loops, so that the
+    /// chain of a square root and two divisions overlaps across contacts (see the 3D loops); the
+    /// first hands the normal, the slip and F_n on in the spent input arrays.
     #[inline(always)]
     fn run_lanes(&mut self, p: &ContactParams, dt: f64) {
         let n = self.len;
         let (neg_k_n, eta_n, neg_k_t, k_t, mu) = (-p.k_n, p.eta_n, -p.k_t, p.k_t, p.mu);
-        let (dx, dy, dist2) = (&self.dx[..n], &self.dy[..n], &self.dist2[..n]);
-        let (ri, rj, wi, wj) = (&self.ri[..n], &self.rj[..n], &self.wi[..n], &self.wj[..n]);
-        let (vix, viy, vjx, vjy) = (
+        {
+            // In: x_j - x_i; out: the unit normal.
+            let (dx, dy) = (&mut self.dx[..n], &mut self.dy[..n]);
+            // In: |x_j - x_i|^2; out: F_n. In: v_i,x; out: the slip along t.
+            let (dist2, vix) = (&mut self.dist2[..n], &mut self.vix[..n]);
+            let (ri, rj, wi, wj) = (&self.ri[..n], &self.rj[..n], &self.wi[..n], &self.wj[..n]);
+            let (viy, vjx, vjy) = (&self.viy[..n], &self.vjx[..n], &self.vjy[..n]);
+            for l in 0..n {
+                // pair_contact: dist, nrm = d * (1 / dist).
+                let dist = dist2[l].sqrt();
+                let inv = 1.0 / dist;
+                let (nx, ny) = (dx[l] * inv, dy[l] * inv);
+                // v_rel = (vp_i + spin_velocity(w_i, n r_i)) - (vp_j + spin_velocity(w_j, n
+                // (-r_j))), spin_velocity(w, r) = (-w r_y, w r_x).
+                let (rix, riy) = (nx * ri[l], ny * ri[l]);
+                let neg_rj = -rj[l];
+                let (rjx, rjy) = (nx * neg_rj, ny * neg_rj);
+                let ax = vix[l] + -wi[l] * riy;
+                let ay = viy[l] + wi[l] * rix;
+                let bx = vjx[l] + -wj[l] * rjy;
+                let by = vjy[l] + wj[l] * rjx;
+                let (vrx, vry) = (ax - bx, ay - by);
+                let overlap = (ri[l] + rj[l]) - dist;
+                // contact: v_n = v_rel . n (Linear::dot starts from 0.0), v_t = v_rel - n v_n.
+                let v_n = 0.0 + vrx * nx + vry * ny;
+                let (vtx, vty) = (vrx - nx * v_n, vry - ny * v_n);
+                // normal_force: min(-k_n X - eta_n v_n, 0).
+                let f = neg_k_n * overlap - eta_n * v_n;
+                let f_n = if f < 0.0 { f } else { 0.0 };
+                // D2::tangential: t = (-n_y, n_x), the slip along t.
+                let v_t = 0.0 + vtx * -ny + vty * nx;
+                (dx[l], dy[l], dist2[l], vix[l]) = (nx, ny, f_n, v_t);
+            }
+        }
+        let (nx, ny, f_n, v_t) = (
+            &self.dx[..n],
+            &self.dy[..n],
+            &self.dist2[..n],
             &self.vix[..n],
-            &self.viy[..n],
-            &self.vjx[..n],
-            &self.vjy[..n],
         );
         let psi = &mut self.psi[..n];
         let (fx, fy, ncf) = (&mut self.fx[..n], &mut self.fy[..n], &mut self.ncf[..n]);
         for l in 0..n {
-            // pair_contact: dist, nrm = d * (1 / dist).
-            let dist = dist2[l].sqrt();
-            let inv = 1.0 / dist;
-            let (nx, ny) = (dx[l] * inv, dy[l] * inv);
-            // v_rel = (vp_i + spin_velocity(w_i, n r_i)) - (vp_j + spin_velocity(w_j, n (-r_j))),
-            // spin_velocity(w, r) = (-w r_y, w r_x).
-            let (rix, riy) = (nx * ri[l], ny * ri[l]);
-            let neg_rj = -rj[l];
-            let (rjx, rjy) = (nx * neg_rj, ny * neg_rj);
-            let ax = vix[l] + -wi[l] * riy;
-            let ay = viy[l] + wi[l] * rix;
-            let bx = vjx[l] + -wj[l] * rjy;
-            let by = vjy[l] + wj[l] * rjx;
-            let (vrx, vry) = (ax - bx, ay - by);
-            let overlap = (ri[l] + rj[l]) - dist;
-            // contact: v_n = v_rel . n (Linear::dot starts from 0.0), v_t = v_rel - n v_n.
-            let v_n = 0.0 + vrx * nx + vry * ny;
-            let (vtx, vty) = (vrx - nx * v_n, vry - ny * v_n);
-            // normal_force: min(-k_n X - eta_n v_n, 0).
-            let f = neg_k_n * overlap - eta_n * v_n;
-            let f_n = if f < 0.0 { f } else { 0.0 };
-            // D2::tangential: t = (-n_y, n_x), the slip along t, tangential_force_2d.
-            let v_t = 0.0 + vtx * -ny + vty * nx;
+            let (nx, ny, f_n) = (nx[l], ny[l], f_n[l]);
+            // tangential_force_2d.
             let psi_old = psi[l];
-            let trial_psi = psi_old + v_t * dt;
+            let trial_psi = psi_old + v_t[l] * dt;
             let trial = neg_k_t * trial_psi;
             let bound = mu * f_n.abs();
             let stick = trial.abs() < bound;
