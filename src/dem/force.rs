@@ -27,7 +27,7 @@
 use super::contact::{normal_force, ContactParams};
 use super::dim::{Dim, Linear};
 use super::grain::Grains;
-use super::neighbor::{NeighborList, PairState};
+use super::neighbor::{merged_runs, NeighborList, PairState};
 use super::sleep::{SleepState, AWAKE};
 use super::wall::Wall;
 
@@ -453,13 +453,9 @@ pub fn evaluate<D: Dim>(
     steady.flush(p, dt, states, pair_out);
 
     // The onset corrections in partner slot order within each row (the list's runs may hold a
-    // row's new contacts out of that order): the order of a single pass over sorted rows.
-    if onsets
-        .windows(2)
-        .any(|w| (w[0].i, w[0].j) > (w[1].i, w[1].j))
-    {
-        onsets.sort_by_key(|o| (o.i, o.j));
-    }
+    // row's new contacts out of that order): the order of a single pass over sorted rows. (A few
+    // per step at most, nearly always in order already, which the stable sort finds in one scan.)
+    onsets.sort_by_key(|o| (o.i, o.j));
     for &PairOnset { i, j, k, dj, dl } in onsets.iter() {
         if k >= nl.mid[i as usize] {
             // A pair of the row's second run touches: the row's contacts may be out of partner
@@ -493,15 +489,7 @@ pub fn evaluate<D: Dim>(
         let mid = (begin + 1..end)
             .find(|&c| contacts[c].1 < contacts[c - 1].1)
             .unwrap_or(end);
-        let (mut a, mut b) = (begin, mid);
-        while a < mid || b < end {
-            let c = if b == end || (a < mid && contacts[a].1 < contacts[b].1) {
-                a += 1;
-                a - 1
-            } else {
-                b += 1;
-                b - 1
-            };
+        for c in merged_runs(begin..mid, mid..end, |a, b| contacts[a].1 < contacts[b].1) {
             add_contacts::<D>(f, tau, r, contacts, pair_force, pair_ncf, c..c + 1);
         }
         next = end;

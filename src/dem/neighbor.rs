@@ -153,23 +153,13 @@ impl<D: Dim> NeighborList<D> {
 
     /// The list indices of row `i`'s pairs in ascending partner slot order (the two runs merged).
     pub fn row_in_order(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
-        let (mut a, mid, mut b, end) = (
+        let (start, mid, end) = (
             self.start[i] as usize,
-            self.mid[i] as usize,
             self.mid[i] as usize,
             self.start[i + 1] as usize,
         );
-        std::iter::from_fn(move || {
-            let take_a = a < mid && (b == end || self.partner[a] < self.partner[b]);
-            if take_a {
-                a += 1;
-                Some(a - 1)
-            } else if b < end {
-                b += 1;
-                Some(b - 1)
-            } else {
-                None
-            }
+        merged_runs(start..mid, mid..end, |a, b| {
+            self.partner[a] < self.partner[b]
         })
     }
 
@@ -365,6 +355,27 @@ impl<D: Dim> NeighborList<D> {
         self.builds += 1;
         self.generation += 1;
     }
+}
+
+/// The indices of two runs `first` and `second`, each sorted by `before`, merged: the next index
+/// is the first run's if `before(first's, second's)` or the second run is spent, else the second
+/// run's. It walks a row's two runs in partner slot order, by the list's indices (as
+/// [`NeighborList::row_in_order`]) or by the indices of anything kept in list order (the force
+/// evaluation's contacts).
+pub fn merged_runs(
+    first: std::ops::Range<usize>,
+    second: std::ops::Range<usize>,
+    before: impl Fn(usize, usize) -> bool,
+) -> impl Iterator<Item = usize> {
+    let (mut a, mut b) = (first, second);
+    std::iter::from_fn(move || {
+        let take_a = !a.is_empty() && (b.is_empty() || before(a.start, b.start));
+        if take_a {
+            a.next()
+        } else {
+            b.next()
+        }
+    })
 }
 
 #[inline(always)]
