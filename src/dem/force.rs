@@ -55,6 +55,9 @@ pub struct Work<D: Dim> {
     pair_out: PairOut<D>,
     /// The dimension's batch of steady contacts (see [`SteadyBatch`]).
     steady: D::Steady,
+    /// The grain of each steady wall contact queued in `steady`, in slot order (one wall at a
+    /// time); its force is at the same index after the pair contacts in `pair_out`.
+    wall_contacts: Vec<u32>,
     /// The neighbour list generation ([`NeighborList::generation`]) whose touching flags
     /// `grains.n_contacts` counts (`None`: not counted yet, or the grains, walls or wall contacts
     /// changed): the counts are kept up to date by each evaluation's changes of touching, and
@@ -140,6 +143,42 @@ pub struct SteadyPair<D: Dim> {
     pub wpj: D::AngVector,
 }
 
+/// One touching contact of a grain with a wall that was touching at the last evaluation too, as
+/// the wall pass found it: what [`contact`] takes for a wall (the wall as an infinitely heavy,
+/// fixed grain). A batch evaluates it with [`steady_wall_contact`]'s arithmetic.
+#[derive(Clone, Copy, Debug)]
+pub struct WallPair<D: Dim> {
+    /// The grain's slot (where its history with this wall is).
+    pub k: usize,
+    /// Its index in [`PairOut`] (where its force goes).
+    pub c: usize,
+    /// The unit normal from the grain to the wall.
+    pub n: D::Vector,
+    /// The overlap X [d] (> 0).
+    pub overlap: f64,
+    /// The slip velocity of the grain's contact point [sqrt(g d)] (the wall is at rest).
+    pub v_rel: D::Vector,
+    /// The grain's predicted angular velocity [sqrt(g/d)] (the spin sum: the wall has none).
+    pub spin: D::AngVector,
+}
+
+/// A steady wall contact's force on the grain and n x F_t: the reference every
+/// [`SteadyBatch::push_wall`] must equal bit for bit.
+#[inline(always)]
+pub fn steady_wall_contact<D: Dim>(
+    p: &ContactParams,
+    dt: f64,
+    wall: &WallPair<D>,
+    state: &mut PairState<D>,
+) -> SteadyOut<D> {
+    debug_assert!(state.touching);
+    let c = contact(p, dt, wall.n, wall.overlap, wall.v_rel, wall.spin, state);
+    SteadyOut {
+        force: c.force,
+        n_cross_ft: c.n_cross_ft,
+    }
+}
+
 /// How a dimension evaluates its steady contacts: queued and evaluated many at once
 /// ([`crate::dem::lanes`]: [`crate::dem::lanes::Lanes2d`], [`crate::dem::lanes::Lanes3d`]). Every
 /// contact gets exactly the IEEE operations of [`steady_contact`], so the forces are the same bits
@@ -157,6 +196,23 @@ pub trait SteadyBatch<D: Dim>: Clone + std::fmt::Debug + Default + Send + Sync {
         states: &mut [PairState<D>],
         out: &mut PairOut<D>,
     );
+    /// Takes one steady wall contact, as [`SteadyBatch::push`] takes a pair (its history is
+    /// `states[wall.k]`, its force goes to `out` at `wall.c`). The default evaluates it at once
+    /// with [`steady_wall_contact`]. Wall and pair histories are different tables: flush the
+    /// queued contacts of one kind before pushing the other (a batch may panic otherwise).
+    #[inline(always)]
+    fn push_wall(
+        &mut self,
+        p: &ContactParams,
+        dt: f64,
+        wall: WallPair<D>,
+        states: &mut [PairState<D>],
+        out: &mut PairOut<D>,
+    ) {
+        let o = steady_wall_contact(p, dt, &wall, &mut states[wall.k]);
+        out.force[wall.c] = o.force;
+        out.n_cross_ft[wall.c] = o.n_cross_ft;
+    }
     /// Forgets every queued contact without evaluating it (what an evaluation that stopped
     /// half-way, by a panic, may have left).
     fn clear(&mut self);
@@ -353,6 +409,7 @@ pub fn evaluate<D: Dim>(
         onsets,
         pair_out,
         steady,
+        wall_contacts,
         counted: _,
     } = work;
     let (vp, wp) = (&vp[..n], &wp[..n]);
@@ -496,8 +553,12 @@ pub fn evaluate<D: Dim>(
     }
     add_contacts::<D>(f, tau, r, contacts, pair_force, pair_ncf, next..used);
 
+    // The walls, one at a time, grains in slot order: a new contact at once (with its onset
+    // correction), the steady ones through the batch, their forces added after it ran. A grain
+    // has at most one contact per wall, so each grain's sum is in wall order as one pass makes it.
     for (w, wall) in walls.iter().enumerate() {
         let states = &mut wall_state[w][..n];
+        wall_contacts.clear();
         for i in 0..n {
             if inv_m[i] == 0.0 {
                 continue; // fixed
@@ -514,21 +575,42 @@ pub fn evaluate<D: Dim>(
                 }
                 continue;
             };
-            if !state.touching {
-                nc[i] += 1;
-            }
             let nrm = -wall.normal;
             let ri = r[i];
             let v_rel = vp[i] + D::spin_velocity(wp[i], nrm * ri);
+            if state.touching {
+                let c = used + wall_contacts.len();
+                wall_contacts.push(i as u32);
+                if pair_out.force.len() == c {
+                    pair_out.force.push(D::Vector::zero());
+                    pair_out.n_cross_ft.push(D::AngVector::zero());
+                }
+                let contact = WallPair {
+                    k: i,
+                    c,
+                    n: nrm,
+                    overlap,
+                    v_rel,
+                    spin: wp[i],
+                };
+                steady.push_wall(p, dt, contact, states, pair_out);
+                continue;
+            }
+            nc[i] += 1;
             let out = contact(p, dt, nrm, overlap, v_rel, wp[i], state);
             f[i] += out.force;
             tau[i] += out.n_cross_ft * ri;
-            if let Some(o) = out.onset {
-                work_dj[i] += o.dj;
-                work_dl[i] += o.dl * ri;
-
-                work_onset.push(i as u32);
-            }
+            let o = out.onset.expect("a new contact has an onset correction");
+            work_dj[i] += o.dj;
+            work_dl[i] += o.dl * ri;
+            work_onset.push(i as u32);
+        }
+        steady.flush(p, dt, states, pair_out);
+        let (force, ncf) = (&pair_out.force[used..], &pair_out.n_cross_ft[used..]);
+        for ((&i, &force), &ncf) in wall_contacts.iter().zip(force).zip(ncf) {
+            let i = i as usize;
+            f[i] += force;
+            tau[i] += ncf * r[i];
         }
     }
 }

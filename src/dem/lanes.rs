@@ -1,5 +1,5 @@
 //! The steady contacts evaluated many at once: a batch of up to [`LANES_BATCH`] contacts kept as
-//! a structure of arrays and run through branch-free loops (two in 2D, three in 3D, so that the
+//! a structure of arrays and run through branch-free loops (two in 2D, four in 3D, so that the
 //! law's chain of square roots and divisions overlaps across contacts), which the compiler turns
 //! into packed code: four contacts per instruction with AVX where the CPU has it (detected at run
 //! time), else two with SSE2 (x86-64's baseline); on other targets whatever the compiler makes of
@@ -18,7 +18,7 @@
 
 use super::contact::ContactParams;
 use super::dim::{Vec2, Vec3, D2, D3};
-use super::force::{PairOut, SteadyBatch, SteadyPair};
+use super::force::{PairOut, SteadyBatch, SteadyPair, WallPair};
 use super::neighbor::PairState;
 
 /// Contacts per batch: enough that the loop's set-up is paid rarely, few enough that the arrays
@@ -247,10 +247,16 @@ impl SteadyBatch<D2> for Lanes2d {
     }
 }
 
-/// A batch of queued 3D steady contacts, one array per input and output component.
+/// A batch of queued 3D steady contacts, one array per input and output component. It holds
+/// either grain pairs or wall contacts (`walls`), which enter the law at different points; their
+/// histories are different tables, so one kind is flushed before the other is pushed.
 #[derive(Clone, Debug)]
 pub struct Lanes3d {
     len: usize,
+    /// Whether the queued contacts are wall contacts ([`SteadyBatch::push_wall`]): then `d` holds
+    /// the unit normal, `dist2` the overlap [d], `vi` the slip velocity and `wi` the spin sum,
+    /// and the other inputs are unused.
+    walls: bool,
     /// The pairs' indices in the neighbour list and among the contacts.
     k: [usize; LANES_BATCH],
     c: [usize; LANES_BATCH],
@@ -278,6 +284,7 @@ impl Default for Lanes3d {
         let z3 = [z; 3];
         Lanes3d {
             len: 0,
+            walls: false,
             k: [0; LANES_BATCH],
             c: [0; LANES_BATCH],
             d: z3,
@@ -295,6 +302,58 @@ impl Default for Lanes3d {
     }
 }
 
+/// What the first of the 3D loops hands on for one contact (see [`law_head_3d`]).
+struct LawHead3d {
+    /// The tangential slip v_t [sqrt(g d)].
+    v_t: (f64, f64, f64),
+    /// Psi transported into the new tangent plane, before its rescale: the projection q [d].
+    q: (f64, f64, f64),
+    /// F_n [m g].
+    f_n: f64,
+    /// |q|^2 and |Psi|^2 [d^2].
+    p2: f64,
+    len2: f64,
+}
+
+/// One lane of `force::contact::<D3>` from the kinematics on, up to Psi's rescale: v_n, v_t, F_n
+/// (`contact::normal_force`) and `contact::transport_psi` with twist = 0.5 (spin_sum . n) dt, in
+/// the scalar path's order of operations. `n` is the unit normal, `vr` the slip velocity, `ss` the
+/// spin sum, `ps` the old Psi.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn law_head_3d(
+    (nx, ny, nz): (f64, f64, f64),
+    (vrx, vry, vrz): (f64, f64, f64),
+    overlap: f64,
+    (ssx, ssy, ssz): (f64, f64, f64),
+    (px, py, pz): (f64, f64, f64),
+    neg_k_n: f64,
+    eta_n: f64,
+    dt: f64,
+) -> LawHead3d {
+    // contact: v_n = v_rel . n, v_t = v_rel - n v_n, F_n = min(-k_n X - eta_n v_n, 0).
+    let v_n = 0.0 + vrx * nx + vry * ny + vrz * nz;
+    let v_t = (vrx - nx * v_n, vry - ny * v_n, vrz - nz * v_n);
+    let f = neg_k_n * overlap - eta_n * v_n;
+    let f_n = if f < 0.0 { f } else { 0.0 };
+    // tangential_force_3d, 1: transport_psi with twist = 0.5 (spin_sum . n) dt.
+    let twist = 0.5 * (0.0 + ssx * nx + ssy * ny + ssz * nz) * dt;
+    let len2 = 0.0 + px * px + py * py + pz * pz;
+    let tx = px + (ny * pz - nz * py) * twist;
+    let ty = py + (nz * px - nx * pz) * twist;
+    let tz = pz + (nx * py - ny * px) * twist;
+    let tn = 0.0 + tx * nx + ty * ny + tz * nz;
+    let (qx, qy, qz) = (tx - nx * tn, ty - ny * tn, tz - nz * tn);
+    let p2 = 0.0 + qx * qx + qy * qy + qz * qz;
+    LawHead3d {
+        v_t,
+        q: (qx, qy, qz),
+        f_n,
+        p2,
+        len2,
+    }
+}
+
 impl LaneLoop for Lanes3d {
     /// Runs the queued contacts: the arithmetic of `force::steady_contact::<D3>` (with
     /// `contact::tangential_force_3d` and `contact::transport_psi`) lane by lane. The scalar rule
@@ -304,17 +363,37 @@ impl LaneLoop for Lanes3d {
     ///
     /// A contact's arithmetic is one chain through four square roots and four divisions, each
     /// waiting for the last (about 170 cycles of latency), so one loop over the whole law was
-    /// bound by that chain, not by the divider's throughput. It is split into three loops, each
-    /// through one square root and one division; a loop's lanes are independent, so the CPU
-    /// overlaps many of them. The loops hand their results on in the batch's input arrays, which
-    /// are spent by then (each array's new content is named where it is written).
+    /// bound by that chain, not by the divider's throughput. It is split into four loops, each
+    /// through at most one square root and one division; a loop's lanes are independent, so the
+    /// CPU overlaps many of them. The loops hand their results on in the batch's input arrays,
+    /// which are spent by then (each array's new content is named where it is written). Wall
+    /// contacts enter the first loop with their normal, overlap and slip given.
     #[inline(always)]
     fn run_lanes(&mut self, p: &ContactParams, dt: f64) {
         let n = self.len;
         let (neg_k_n, eta_n, neg_k_t, k_t, mu, eta_t) =
             (-p.k_n, p.eta_n, -p.k_t, p.k_t, p.mu, p.eta_t);
         // 1: the normal, the slip, F_n and Psi transported up to its rescale.
-        {
+        if self.walls {
+            // In: the normal, the overlap (dist2), the slip (vi) and the spin sum (wi); out: as
+            // for pairs below (the normal stays in d).
+            let [nx, ny, nz] = &self.d;
+            let [vix, viy, viz] = &mut self.vi;
+            let [vjx, vjy, vjz] = &mut self.vj;
+            let [wix, wiy, wiz] = &self.wi;
+            let (dist2, ri, rj) = (&mut self.dist2, &mut self.ri, &mut self.rj);
+            let [psx, psy, psz] = &self.psi;
+            for l in 0..n {
+                let nrm = (nx[l], ny[l], nz[l]);
+                let vr = (vix[l], viy[l], viz[l]);
+                let ss = (wix[l], wiy[l], wiz[l]);
+                let ps = (psx[l], psy[l], psz[l]);
+                let h = law_head_3d(nrm, vr, dist2[l], ss, ps, neg_k_n, eta_n, dt);
+                (vix[l], viy[l], viz[l]) = h.v_t;
+                (vjx[l], vjy[l], vjz[l]) = h.q;
+                (dist2[l], ri[l], rj[l]) = (h.f_n, h.p2, h.len2);
+            }
+        } else {
             // In: x_j - x_i; out: the unit normal n.
             let [dx, dy, dz] = &mut self.d;
             // In: the velocities; out: the tangential slip v_t (vi) and the transported Psi's
@@ -342,39 +421,25 @@ impl LaneLoop for Lanes3d {
                 let bx = vjx[l] + (wjy[l] * rjz - wjz[l] * rjy);
                 let by = vjy[l] + (wjz[l] * rjx - wjx[l] * rjz);
                 let bz = vjz[l] + (wjx[l] * rjy - wjy[l] * rjx);
-                let (vrx, vry, vrz) = (ax - bx, ay - by, az - bz);
+                let vr = (ax - bx, ay - by, az - bz);
                 let overlap = (ri[l] + rj[l]) - dist;
-                let (ssx, ssy, ssz) = (wix[l] + wjx[l], wiy[l] + wjy[l], wiz[l] + wjz[l]);
-                // contact: v_n = v_rel . n, v_t = v_rel - n v_n, F_n = min(-k_n X - eta_n v_n, 0).
-                let v_n = 0.0 + vrx * nx + vry * ny + vrz * nz;
-                let (vtx, vty, vtz) = (vrx - nx * v_n, vry - ny * v_n, vrz - nz * v_n);
-                let f = neg_k_n * overlap - eta_n * v_n;
-                let f_n = if f < 0.0 { f } else { 0.0 };
-                // tangential_force_3d, 1: transport_psi with twist = 0.5 (spin_sum . n) dt.
-                let twist = 0.5 * (0.0 + ssx * nx + ssy * ny + ssz * nz) * dt;
-                let (px, py, pz) = (psx[l], psy[l], psz[l]);
-                let len2 = 0.0 + px * px + py * py + pz * pz;
-                let tx = px + (ny * pz - nz * py) * twist;
-                let ty = py + (nz * px - nx * pz) * twist;
-                let tz = pz + (nx * py - ny * px) * twist;
-                let tn = 0.0 + tx * nx + ty * ny + tz * nz;
-                let (qx, qy, qz) = (tx - nx * tn, ty - ny * tn, tz - nz * tn);
-                let p2 = 0.0 + qx * qx + qy * qy + qz * qz;
+                let ss = (wix[l] + wjx[l], wiy[l] + wjy[l], wiz[l] + wjz[l]);
+                let ps = (psx[l], psy[l], psz[l]);
+                let h = law_head_3d((nx, ny, nz), vr, overlap, ss, ps, neg_k_n, eta_n, dt);
                 (dx[l], dy[l], dz[l]) = (nx, ny, nz);
-                (vix[l], viy[l], viz[l]) = (vtx, vty, vtz);
-                (vjx[l], vjy[l], vjz[l]) = (qx, qy, qz);
-                (dist2[l], ri[l], rj[l]) = (f_n, p2, len2);
+                (vix[l], viy[l], viz[l]) = h.v_t;
+                (vjx[l], vjy[l], vjz[l]) = h.q;
+                (dist2[l], ri[l], rj[l]) = (h.f_n, h.p2, h.len2);
             }
         }
-        // 2: Psi rescaled, accumulated and capped at the Coulomb bound; the trial force.
+        // 2: Psi rescaled and accumulated.
         {
             let [vtx, vty, vtz] = &self.vi;
-            let [qx, qy, qz] = &self.vj;
-            let (f_n, p2, len2) = (&self.dist2, &self.ri, &self.rj);
-            // In: Psi; out: the new Psi.
-            let [psx, psy, psz] = &mut self.psi;
-            // Out: the trial force F~_t (wi).
-            let [gx, gy, gz] = &mut self.wi;
+            // In: the projection q; out: the accumulated Psi s (vj).
+            let [qx, qy, qz] = &mut self.vj;
+            // In: |q|^2 (ri) and |Psi|^2 (rj); out: |s|^2 (ri).
+            let (p2, len2) = (&mut self.ri, &self.rj);
+            let [psx, psy, psz] = &self.psi;
             for l in 0..n {
                 let scale = (len2[l] / p2[l]).sqrt();
                 // len2 = 0: Psi as it is; p2 = 0: dropped; else the projection rescaled.
@@ -388,15 +453,29 @@ impl LaneLoop for Lanes3d {
                         q * scale
                     }
                 };
-                let (px, py, pz) = (psx[l], psy[l], psz[l]);
-                // 2: accumulate; 3: cap the spring at the Coulomb bound.
-                let sx = moved(px, qx[l]) + vtx[l] * dt;
-                let sy = moved(py, qy[l]) + vty[l] * dt;
-                let sz = moved(pz, qz[l]) + vtz[l] * dt;
+                // tangential_force_3d, 2: accumulate.
+                let sx = moved(psx[l], qx[l]) + vtx[l] * dt;
+                let sy = moved(psy[l], qy[l]) + vty[l] * dt;
+                let sz = moved(psz[l], qz[l]) + vtz[l] * dt;
+                (qx[l], qy[l], qz[l]) = (sx, sy, sz);
+                p2[l] = 0.0 + sx * sx + sy * sy + sz * sz;
+            }
+        }
+        // 3: Psi capped at the Coulomb bound; the trial force.
+        {
+            let [vtx, vty, vtz] = &self.vi;
+            let [sxs, sys, szs] = &self.vj;
+            let (f_n, s2) = (&self.dist2, &self.ri);
+            // In: the old Psi; out: the new Psi.
+            let [psx, psy, psz] = &mut self.psi;
+            // Out: the trial force F~_t (wi).
+            let [gx, gy, gz] = &mut self.wi;
+            for l in 0..n {
+                let (sx, sy, sz) = (sxs[l], sys[l], szs[l]);
                 let bound = mu * f_n[l].abs();
-                let s2 = 0.0 + sx * sx + sy * sy + sz * sz;
-                let spring = k_t * s2.sqrt();
-                // if spring > bound: Psi *= bound / spring if bound > 0, else Psi = 0.
+                let spring = k_t * s2[l].sqrt();
+                // tangential_force_3d, 3: if spring > bound: Psi *= bound / spring if bound > 0,
+                // else Psi = 0.
                 let (over, positive, cut) = (spring > bound, bound > 0.0, bound / spring);
                 let capped = |s: f64| {
                     if !over {
@@ -410,6 +489,7 @@ impl LaneLoop for Lanes3d {
                 let (sx, sy, sz) = (capped(sx), capped(sy), capped(sz));
                 // dt = 0 (the refresh after a load) leaves the record as it was.
                 let advance = dt > 0.0;
+                let (px, py, pz) = (psx[l], psy[l], psz[l]);
                 psx[l] = if advance { sx } else { px };
                 psy[l] = if advance { sy } else { py };
                 psz[l] = if advance { sz } else { pz };
@@ -421,7 +501,7 @@ impl LaneLoop for Lanes3d {
                 );
             }
         }
-        // 3: F~_t capped at mu |F_n|; the force and n x F_t.
+        // 4: F~_t capped at mu |F_n|; the force and n x F_t.
         {
             let [nx, ny, nz] = &self.d;
             let [gx, gy, gz] = &self.wi;
@@ -452,6 +532,47 @@ impl LaneLoop for Lanes3d {
     }
 }
 
+impl Lanes3d {
+    /// Starts queueing a contact of the kind `walls` whose history is at `k` and force goes to
+    /// `c`: its lane.
+    #[inline(always)]
+    fn lane(&mut self, walls: bool, k: usize, c: usize) -> usize {
+        if self.walls != walls {
+            // The other kind's histories are another table than the caller's `states`.
+            assert!(
+                self.len == 0,
+                "a batch takes one kind of contact at a time: flush it before the other"
+            );
+            self.walls = walls;
+        }
+        let l = self.len;
+        self.k[l] = k;
+        self.c[l] = c;
+        l
+    }
+
+    /// Ends queueing the lane [`Lanes3d::lane`] gave: runs the batch once it is full.
+    #[inline(always)]
+    fn queued(
+        &mut self,
+        p: &ContactParams,
+        dt: f64,
+        states: &mut [PairState<D3>],
+        out: &mut PairOut<D3>,
+    ) {
+        self.len += 1;
+        if self.len == LANES_BATCH {
+            self.flush(p, dt, states, out);
+        }
+    }
+}
+
+/// Writes `v` into lane `l` of a three-component array.
+#[inline(always)]
+fn put3(a: &mut [[f64; LANES_BATCH]; 3], l: usize, v: Vec3) {
+    (a[0][l], a[1][l], a[2][l]) = (v.x, v.y, v.z);
+}
+
 impl SteadyBatch<D3> for Lanes3d {
     #[inline(always)]
     fn push(
@@ -462,25 +583,35 @@ impl SteadyBatch<D3> for Lanes3d {
         states: &mut [PairState<D3>],
         out: &mut PairOut<D3>,
     ) {
-        let l = self.len;
-        self.k[l] = pair.k;
-        self.c[l] = pair.c;
-        let put = |a: &mut [[f64; LANES_BATCH]; 3], v: Vec3| {
-            (a[0][l], a[1][l], a[2][l]) = (v.x, v.y, v.z);
-        };
-        put(&mut self.d, pair.d);
-        put(&mut self.vi, pair.vpi);
-        put(&mut self.vj, pair.vpj);
-        put(&mut self.wi, pair.wpi);
-        put(&mut self.wj, pair.wpj);
-        put(&mut self.psi, states[pair.k].psi);
+        let l = self.lane(false, pair.k, pair.c);
+        put3(&mut self.d, l, pair.d);
+        put3(&mut self.vi, l, pair.vpi);
+        put3(&mut self.vj, l, pair.vpj);
+        put3(&mut self.wi, l, pair.wpi);
+        put3(&mut self.wj, l, pair.wpj);
+        put3(&mut self.psi, l, states[pair.k].psi);
         self.dist2[l] = pair.dist2;
         self.ri[l] = pair.ri;
         self.rj[l] = pair.rj;
-        self.len = l + 1;
-        if self.len == LANES_BATCH {
-            self.flush(p, dt, states, out);
-        }
+        self.queued(p, dt, states, out);
+    }
+
+    #[inline(always)]
+    fn push_wall(
+        &mut self,
+        p: &ContactParams,
+        dt: f64,
+        wall: WallPair<D3>,
+        states: &mut [PairState<D3>],
+        out: &mut PairOut<D3>,
+    ) {
+        let l = self.lane(true, wall.k, wall.c);
+        put3(&mut self.d, l, wall.n);
+        put3(&mut self.vi, l, wall.v_rel);
+        put3(&mut self.wi, l, wall.spin);
+        put3(&mut self.psi, l, states[wall.k].psi);
+        self.dist2[l] = wall.overlap;
+        self.queued(p, dt, states, out);
     }
 
     fn clear(&mut self) {
@@ -517,7 +648,7 @@ impl SteadyBatch<D3> for Lanes3d {
 mod tests {
     use super::*;
     use crate::dem::contact::normal_force;
-    use crate::dem::force::steady_contact;
+    use crate::dem::force::{steady_contact, steady_wall_contact};
     use crate::dem::{Dim, Linear};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -728,52 +859,14 @@ mod tests {
         let p = ContactParams::PAPER_3D;
         let mut reached = [0usize; 5];
         let mut capped = 0;
-        let vec =
-            |rng: &mut ChaCha8Rng, s: f64| Vec3::new(pick(rng, s), pick(rng, s), pick(rng, s));
         for (case, total) in TOTALS.into_iter().enumerate() {
             let dt = if case == 3 { 0.0 } else { 1.8e-4 };
             let mut pairs = Vec::new();
             for k in 0..total {
-                let ri = rng.random_range(0.4..0.6);
-                let rj = rng.random_range(0.4..0.6);
-                let dist = (ri + rj) * rng.random_range(0.97..1.0);
-                let on_axis = rng.random_range(0..6) == 0;
-                let (d, psi) = if on_axis {
-                    // n = e_z exactly and Psi along it: the transport's projection is zero.
-                    (
-                        Vec3::new(0.0, 0.0, dist),
-                        Vec3::new(0.0, 0.0, pick(&mut rng, 0.05)),
-                    )
-                } else {
-                    let u = Vec3::new(
-                        rng.random_range(-1.0..1.0),
-                        rng.random_range(-1.0..1.0),
-                        rng.random_range(-1.0..1.0),
-                    );
-                    let d = u * (dist / u.norm().max(1e-3));
-                    (d, vec(&mut rng, 0.05))
-                };
-                // One in eight: every velocity and spin a signed zero (see the 2D test).
-                let scale = if rng.random_range(0..8) == 0 {
-                    0.0
-                } else {
-                    1.0
-                };
-                let mut v = |s: f64| vec(&mut rng, s) * (scale * sign(&mut rng));
-                let pair = SteadyPair::<D3> {
-                    k,
-                    c: total - 1 - k,
-                    d,
-                    dist2: d.norm2(),
-                    ri,
-                    rj,
-                    vpi: v(3.0),
-                    vpj: v(3.0),
-                    wpi: v(5.0),
-                    wpj: v(5.0),
-                };
-                reached[branch_3d(&p, dt, &pair, psi)] += 1;
-                capped += spring_capped(&p, dt, &pair, psi) as usize;
+                let (pair, psi) = random_pair_3d(&mut rng, k, total - 1 - k);
+                let kin = kinematics_3d(&p, &pair);
+                reached[branch_3d(&p, dt, &kin, psi)] += 1;
+                capped += spring_capped(&p, dt, &kin, psi) as usize;
                 pairs.push((pair, psi));
             }
             check_batch::<D3, Lanes3d>(&p, dt, &pairs);
@@ -790,8 +883,8 @@ mod tests {
 
     /// Which case of the 3D rule a steady contact reaches (restated from the scalar rule):
     /// 0 released, 1 Psi = 0, 2 Psi along n (dropped), 3 force within the bound, 4 beyond it.
-    fn branch_3d(p: &ContactParams, dt: f64, pair: &SteadyPair<D3>, psi: Vec3) -> usize {
-        let Kinematics3d { n, v_t, f_n } = kinematics_3d(p, pair);
+    fn branch_3d(p: &ContactParams, dt: f64, kin: &Kinematics3d, psi: Vec3) -> usize {
+        let &Kinematics3d { n, v_t, f_n } = kin;
         let proj = psi - n * psi.dot(n);
         let s = proj + v_t * dt;
         let trial = s * (-p.k_t) - v_t * p.eta_t;
@@ -810,8 +903,8 @@ mod tests {
 
     /// Whether the 3D spring is cut back to a positive Coulomb bound (restated without the
     /// transport's twist, which turns Psi without changing its length).
-    fn spring_capped(p: &ContactParams, dt: f64, pair: &SteadyPair<D3>, psi: Vec3) -> bool {
-        let Kinematics3d { n, v_t, f_n } = kinematics_3d(p, pair);
+    fn spring_capped(p: &ContactParams, dt: f64, kin: &Kinematics3d, psi: Vec3) -> bool {
+        let &Kinematics3d { n, v_t, f_n } = kin;
         let bound = p.mu * f_n.abs();
         let proj = psi - n * psi.dot(n);
         let s = proj * (psi.norm() / proj.norm().max(1e-300)) + v_t * dt;
@@ -837,5 +930,182 @@ mod tests {
             v_t: v_rel - n * v_n,
             f_n: normal_force(p, pair.ri + pair.rj - dist, v_n),
         }
+    }
+
+    /// A random 3D vector of components `pick(scale)`.
+    fn vec3(rng: &mut ChaCha8Rng, scale: f64) -> Vec3 {
+        Vec3::new(pick(rng, scale), pick(rng, scale), pick(rng, scale))
+    }
+
+    /// A random steady 3D pair (history at `k`, force at `c`) and its Psi: overlaps up to 3%,
+    /// one in six on the z axis with Psi along the normal (the transport's projection zero), one
+    /// in eight with every velocity and spin a signed zero (see the 2D test).
+    fn random_pair_3d(rng: &mut ChaCha8Rng, k: usize, c: usize) -> (SteadyPair<D3>, Vec3) {
+        let ri = rng.random_range(0.4..0.6);
+        let rj = rng.random_range(0.4..0.6);
+        let dist = (ri + rj) * rng.random_range(0.97..1.0);
+        let on_axis = rng.random_range(0..6) == 0;
+        let (d, psi) = if on_axis {
+            (
+                Vec3::new(0.0, 0.0, dist),
+                Vec3::new(0.0, 0.0, pick(rng, 0.05)),
+            )
+        } else {
+            let u = Vec3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            (u * (dist / u.norm().max(1e-3)), vec3(rng, 0.05))
+        };
+        let scale = if rng.random_range(0..8) == 0 {
+            0.0
+        } else {
+            1.0
+        };
+        let mut v = |s: f64| vec3(rng, s) * (scale * sign(rng));
+        let pair = SteadyPair::<D3> {
+            k,
+            c,
+            d,
+            dist2: d.norm2(),
+            ri,
+            rj,
+            vpi: v(3.0),
+            vpj: v(3.0),
+            wpi: v(5.0),
+            wpj: v(5.0),
+        };
+        (pair, psi)
+    }
+
+    /// A random steady wall contact (history at `k`, force at `c`) and its Psi, drawn as
+    /// [`random_pair_3d`] draws pairs: one in six with the table's normal, -e_z, and Psi along it.
+    fn random_wall_3d(rng: &mut ChaCha8Rng, k: usize, c: usize) -> (WallPair<D3>, Vec3) {
+        let on_axis = rng.random_range(0..6) == 0;
+        let (n, psi) = if on_axis {
+            (
+                Vec3::new(0.0, 0.0, -1.0),
+                Vec3::new(0.0, 0.0, pick(rng, 0.05)),
+            )
+        } else {
+            let u = Vec3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            );
+            (u * (1.0 / u.norm().max(1e-3)), vec3(rng, 0.05))
+        };
+        let scale = if rng.random_range(0..8) == 0 {
+            0.0
+        } else {
+            1.0
+        };
+        let overlap = rng.random_range(0.4..0.6) * rng.random_range(1e-6..0.06);
+        let wall = WallPair::<D3> {
+            k,
+            c,
+            n,
+            overlap,
+            v_rel: vec3(rng, 3.0) * (scale * sign(rng)),
+            spin: vec3(rng, 5.0) * (scale * sign(rng)),
+        };
+        (wall, psi)
+    }
+
+    /// The 3D lanes' wall contacts (their normal, overlap and slip given, as the wall pass finds
+    /// them) equal the one-by-one evaluation, [`steady_wall_contact`], bit for bit: on random
+    /// wall contacts that reach every branch of the 3D rule (each counted and required), for
+    /// batches of every length up to two full ones, stepping and refreshing. Each batch takes
+    /// pairs, then walls, then pairs again, each kind flushed before the other (their histories
+    /// are different tables), and every contact must come out as its own kind's scalar law; the
+    /// wall loop compiled for SSE2 must equal the AVX one.
+    #[test]
+    fn lanes_3d_wall_contacts_equal_the_scalar_contact_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        let p = ContactParams::PAPER_3D;
+        let mut reached = [0usize; 5];
+        let text = |v: &dyn std::fmt::Debug| format!("{v:?}");
+        let state = |psi: Vec3| PairState::<D3> {
+            psi,
+            touching: true,
+        };
+        for (case, total) in TOTALS.into_iter().enumerate() {
+            let dt = if case == 3 { 0.0 } else { 1.8e-4 };
+            let pairs: Vec<_> = (0..total).map(|k| random_pair_3d(&mut rng, k, k)).collect();
+            // Wall forces after the pairs' in the outputs, histories in their own table.
+            let walls: Vec<_> = (0..total)
+                .map(|k| random_wall_3d(&mut rng, k, total + k))
+                .collect();
+            let mut pair_states: Vec<_> = pairs.iter().map(|&(_, psi)| state(psi)).collect();
+            let mut wall_states: Vec<_> = walls.iter().map(|&(_, psi)| state(psi)).collect();
+            let mut out = PairOut::<D3> {
+                force: vec![Vec3::zero(); 2 * total],
+                n_cross_ft: vec![Vec3::zero(); 2 * total],
+            };
+            let mut batch = Lanes3d::default();
+            let half = total / 2;
+            for &(pair, _) in &pairs[..half] {
+                batch.push(&p, dt, pair, &mut pair_states, &mut out);
+            }
+            batch.flush(&p, dt, &mut pair_states, &mut out);
+            for &(wall, _) in &walls {
+                batch.push_wall(&p, dt, wall, &mut wall_states, &mut out);
+            }
+            batch.flush(&p, dt, &mut wall_states, &mut out);
+            for &(pair, _) in &pairs[half..] {
+                batch.push(&p, dt, pair, &mut pair_states, &mut out);
+            }
+            batch.flush(&p, dt, &mut pair_states, &mut out);
+            for (k, &(pair, psi)) in pairs.iter().enumerate() {
+                let mut s = state(psi);
+                let want = steady_contact(&p, dt, &pair, &mut s);
+                let what = format!("pair {k} of {total} (dt {dt})");
+                assert_eq!(text(&out.force[pair.c]), text(&want.force), "force, {what}");
+                assert_eq!(
+                    text(&out.n_cross_ft[pair.c]),
+                    text(&want.n_cross_ft),
+                    "n x F_t, {what}"
+                );
+                assert_eq!(text(&pair_states[k].psi), text(&s.psi), "psi, {what}");
+            }
+            for (k, &(wall, psi)) in walls.iter().enumerate() {
+                let v_n = wall.v_rel.dot(wall.n);
+                let kin = Kinematics3d {
+                    n: wall.n,
+                    v_t: wall.v_rel - wall.n * v_n,
+                    f_n: normal_force(&p, wall.overlap, v_n),
+                };
+                reached[branch_3d(&p, dt, &kin, psi)] += 1;
+                let mut s = state(psi);
+                let want = steady_wall_contact(&p, dt, &wall, &mut s);
+                let what = format!("wall contact {k} of {total} (dt {dt})");
+                assert_eq!(text(&out.force[wall.c]), text(&want.force), "force, {what}");
+                assert_eq!(
+                    text(&out.n_cross_ft[wall.c]),
+                    text(&want.n_cross_ft),
+                    "n x F_t, {what}"
+                );
+                assert_eq!(text(&wall_states[k].psi), text(&s.psi), "psi, {what}");
+            }
+            // SSE2 against the run-time choice, on one unflushed batch of wall contacts.
+            let mut wall_states: Vec<_> = walls.iter().map(|&(_, psi)| state(psi)).collect();
+            let mut sse2 = Lanes3d::default();
+            for &(wall, _) in walls.iter().take(LANES_BATCH - 1) {
+                sse2.push_wall(&p, dt, wall, &mut wall_states, &mut out);
+            }
+            let mut chosen = sse2.clone();
+            sse2.run_sse2(&p, dt);
+            chosen.run_chosen(&p, dt);
+            assert_eq!(
+                sse2.outputs(),
+                chosen.outputs(),
+                "SSE2 and AVX lanes differ"
+            );
+        }
+        assert!(
+            reached.iter().all(|&c| c >= 5),
+            "branches reached: {reached:?}"
+        );
     }
 }
