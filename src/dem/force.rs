@@ -20,7 +20,8 @@
 //! slot order, so every sum is the one a single pass over slot-ordered rows would make, bit for
 //! bit. (The 3D list orders a row's touching pairs first, see [`NeighborList`]; the few rows that
 //! have a contact in both of their runs are merged back into slot order, and so are the onset
-//! corrections.)
+//! corrections.) The walls come after the pairs, one at a time and grains in slot order; their
+//! steady contacts go through the same batch ([`SteadyBatch::push_wall`]).
 //! This module knows the contact law's interface, not the integrator's or the neighbour search's
 //! insides.
 
@@ -51,7 +52,8 @@ pub struct Work<D: Dim> {
     /// This step's new contacts' onset corrections, in list order; added to `dj`, `dl` in partner
     /// slot order after the pair pass.
     onsets: Vec<PairOnset<D>>,
-    /// Per contact (same order): the force on i [m g] and n x F_t [m g].
+    /// Per contact (same order): the force on i [m g] and n x F_t [m g]; after the pairs', those
+    /// of the current wall's steady contacts (in `wall_contacts`' order).
     pair_out: PairOut<D>,
     /// The dimension's batch of steady contacts (see [`SteadyBatch`]).
     steady: D::Steady,
@@ -181,9 +183,10 @@ pub fn steady_wall_contact<D: Dim>(
 
 /// How a dimension evaluates its steady contacts: queued and evaluated many at once
 /// ([`crate::dem::lanes`]: [`crate::dem::lanes::Lanes2d`], [`crate::dem::lanes::Lanes3d`]). Every
-/// contact gets exactly the IEEE operations of [`steady_contact`], so the forces are the same bits
-/// as evaluating them one by one; they are summed afterwards, in list order, by the second pass of
-/// [`evaluate`].
+/// contact gets exactly the IEEE operations of [`steady_contact`] (a wall contact, of
+/// [`steady_wall_contact`]), so the forces are the same bits as evaluating them one by one; they
+/// are summed afterwards by [`evaluate`]: the pairs' in list order by its second pass, the walls'
+/// after each wall's batch ran.
 pub trait SteadyBatch<D: Dim>: Clone + std::fmt::Debug + Default + Send + Sync {
     /// Takes one steady contact; writes its force into `out` (at `pair.c`) and its new history
     /// into `states[pair.k]`, now or at the next [`SteadyBatch::flush`]. Its history is read now:
@@ -198,8 +201,9 @@ pub trait SteadyBatch<D: Dim>: Clone + std::fmt::Debug + Default + Send + Sync {
     );
     /// Takes one steady wall contact, as [`SteadyBatch::push`] takes a pair (its history is
     /// `states[wall.k]`, its force goes to `out` at `wall.c`). The default evaluates it at once
-    /// with [`steady_wall_contact`]. Wall and pair histories are different tables: flush the
-    /// queued contacts of one kind before pushing the other (a batch may panic otherwise).
+    /// with [`steady_wall_contact`]. A batch writes every queued history into the `states` of the
+    /// flush that runs it, so flush before the table changes: between pairs and walls (a batch
+    /// may panic there) and between one wall and the next (nothing can tell those apart).
     #[inline(always)]
     fn push_wall(
         &mut self,

@@ -7,14 +7,15 @@
 //!
 //! Every lane does exactly the IEEE operations of the scalar path
 //! ([`crate::dem::force::steady_contact`]: the unit normal, the slip velocity, eq. 1-5 with the 2D
-//! or 3D tangential rule of [`crate::dem::contact`]), in the same order
+//! or 3D tangential rule of [`crate::dem::contact`]; for a 3D wall contact
+//! [`crate::dem::force::steady_wall_contact`], which starts from the normal and slip), in the same order
 //! and with the same roundings; the branches become selects, both sides computed. Packed and
 //! scalar SSE2 and AVX arithmetic round alike (IEEE binary64, round to nearest; no fused
 //! multiply-add is enabled, and Rust never contracts a multiply and an add), so the forces are the
 //! same bits as the one-by-one evaluation on every x86-64 machine, with or without AVX; the tests
 //! below check that on random contacts of every branch (and the SSE2 loop against the AVX one),
-//! and `bench fingerprint` on whole runs. The forces are summed afterwards in list order
-//! by [`crate::dem::force::evaluate`].
+//! and `bench fingerprint` on whole runs. The forces are summed afterwards, in the order of a
+//! single pass, by [`crate::dem::force::evaluate`].
 
 use super::contact::ContactParams;
 use super::dim::{Vec2, Vec3, D2, D3};
@@ -249,7 +250,8 @@ impl SteadyBatch<D2> for Lanes2d {
 
 /// A batch of queued 3D steady contacts, one array per input and output component. It holds
 /// either grain pairs or wall contacts (`walls`), which enter the law at different points; their
-/// histories are different tables, so one kind is flushed before the other is pushed.
+/// histories are different tables, so one kind is flushed before the other is pushed (asserted),
+/// as is one wall's before the next's (see [`SteadyBatch::push_wall`]).
 #[derive(Clone, Debug)]
 pub struct Lanes3d {
     len: usize,
@@ -355,8 +357,9 @@ fn law_head_3d(
 }
 
 impl LaneLoop for Lanes3d {
-    /// Runs the queued contacts: the arithmetic of `force::steady_contact::<D3>` (with
-    /// `contact::tangential_force_3d` and `contact::transport_psi`) lane by lane. The scalar rule
+    /// Runs the queued contacts: the arithmetic of `force::steady_contact::<D3>` (wall contacts:
+    /// `force::steady_wall_contact::<D3>`; with `contact::tangential_force_3d` and
+    /// `contact::transport_psi`) lane by lane. The scalar rule
     /// skips two square roots where [`surely_below`](crate::dem::contact) proves the comparison
     /// they feed; here both are always taken and compared, which by that proof gives the same
     /// outcome, so the same bits.
@@ -493,7 +496,7 @@ impl LaneLoop for Lanes3d {
                 psx[l] = if advance { sx } else { px };
                 psy[l] = if advance { sy } else { py };
                 psz[l] = if advance { sz } else { pz };
-                // 4: F~_t = -k_t Psi - eta_t v_t (capped below).
+                // tangential_force_3d, 4: F~_t = -k_t Psi - eta_t v_t (capped in the next loop).
                 (gx[l], gy[l], gz[l]) = (
                     sx * neg_k_t - vtx[l] * eta_t,
                     sy * neg_k_t - vty[l] * eta_t,
