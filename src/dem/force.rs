@@ -174,11 +174,7 @@ pub fn steady_wall_contact<D: Dim>(
     state: &mut PairState<D>,
 ) -> SteadyOut<D> {
     debug_assert!(state.touching);
-    let c = contact(p, dt, wall.n, wall.overlap, wall.v_rel, wall.spin, state);
-    SteadyOut {
-        force: c.force,
-        n_cross_ft: c.n_cross_ft,
-    }
+    contact(p, dt, wall.n, wall.overlap, wall.v_rel, wall.spin, state).steady()
 }
 
 /// How a dimension evaluates its steady contacts: queued and evaluated many at once
@@ -264,11 +260,7 @@ pub fn steady_contact<D: Dim>(
     state: &mut PairState<D>,
 ) -> SteadyOut<D> {
     debug_assert!(state.touching);
-    let c = pair_contact(p, dt, pair, state);
-    SteadyOut {
-        force: c.force,
-        n_cross_ft: c.n_cross_ft,
-    }
+    pair_contact(p, dt, pair, state).steady()
 }
 
 /// What a steady contact exerts on grain i.
@@ -295,6 +287,17 @@ struct ContactOut<D: Dim> {
     force: D::Vector,
     n_cross_ft: D::AngVector,
     onset: Option<Onset<D>>,
+}
+
+impl<D: Dim> ContactOut<D> {
+    /// What a steady contact (no onset correction) returns.
+    #[inline(always)]
+    fn steady(self) -> SteadyOut<D> {
+        SteadyOut {
+            force: self.force,
+            n_cross_ft: self.n_cross_ft,
+        }
+    }
 }
 
 /// One contact between i and j (j may be a wall: zero velocity, infinite mass). `n` is the unit

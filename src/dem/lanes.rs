@@ -785,11 +785,7 @@ mod tests {
                 let d = Vec2::new(dist * ang.cos(), dist * ang.sin());
                 // One in eight: every velocity and spin a signed zero, so that the dot products
                 // meet -0.0 + -0.0 (the `0.0 +` of `Linear::dot` decides their sign).
-                let scale = if rng.random_range(0..8) == 0 {
-                    0.0
-                } else {
-                    1.0
-                };
+                let scale = zero_one_in_eight(&mut rng);
                 let mut v = |s: f64| pick(&mut rng, s) * scale * sign(&mut rng);
                 let pair = SteadyPair::<D2> {
                     k,
@@ -940,17 +936,21 @@ mod tests {
         Vec3::new(pick(rng, scale), pick(rng, scale), pick(rng, scale))
     }
 
-    /// A random steady 3D pair (history at `k`, force at `c`) and its Psi: overlaps up to 3%,
-    /// one in six on the z axis with Psi along the normal (the transport's projection zero), one
-    /// in eight with every velocity and spin a signed zero (see the 2D test).
-    fn random_pair_3d(rng: &mut ChaCha8Rng, k: usize, c: usize) -> (SteadyPair<D3>, Vec3) {
-        let ri = rng.random_range(0.4..0.6);
-        let rj = rng.random_range(0.4..0.6);
-        let dist = (ri + rj) * rng.random_range(0.97..1.0);
-        let on_axis = rng.random_range(0..6) == 0;
-        let (d, psi) = if on_axis {
+    /// 0.0 one time in eight (every velocity and spin then a signed zero), else 1.0.
+    fn zero_one_in_eight(rng: &mut ChaCha8Rng) -> f64 {
+        if rng.random_range(0..8) == 0 {
+            0.0
+        } else {
+            1.0
+        }
+    }
+
+    /// A vector of length `|len|` and a Psi: one time in six `len e_z` with Psi along it (the
+    /// transport's projection zero), else a random direction (sign of `len` ignored) and Psi.
+    fn random_normal_and_psi(rng: &mut ChaCha8Rng, len: f64) -> (Vec3, Vec3) {
+        if rng.random_range(0..6) == 0 {
             (
-                Vec3::new(0.0, 0.0, dist),
+                Vec3::new(0.0, 0.0, len),
                 Vec3::new(0.0, 0.0, pick(rng, 0.05)),
             )
         } else {
@@ -959,13 +959,19 @@ mod tests {
                 rng.random_range(-1.0..1.0),
                 rng.random_range(-1.0..1.0),
             );
-            (u * (dist / u.norm().max(1e-3)), vec3(rng, 0.05))
-        };
-        let scale = if rng.random_range(0..8) == 0 {
-            0.0
-        } else {
-            1.0
-        };
+            (u * (len.abs() / u.norm().max(1e-3)), vec3(rng, 0.05))
+        }
+    }
+
+    /// A random steady 3D pair (history at `k`, force at `c`) and its Psi: overlaps up to 3%,
+    /// one in six on the z axis with Psi along the normal (the transport's projection zero), one
+    /// in eight with every velocity and spin a signed zero (see the 2D test).
+    fn random_pair_3d(rng: &mut ChaCha8Rng, k: usize, c: usize) -> (SteadyPair<D3>, Vec3) {
+        let ri = rng.random_range(0.4..0.6);
+        let rj = rng.random_range(0.4..0.6);
+        let dist = (ri + rj) * rng.random_range(0.97..1.0);
+        let (d, psi) = random_normal_and_psi(rng, dist);
+        let scale = zero_one_in_eight(rng);
         let mut v = |s: f64| vec3(rng, s) * (scale * sign(rng));
         let pair = SteadyPair::<D3> {
             k,
@@ -985,25 +991,8 @@ mod tests {
     /// A random steady wall contact (history at `k`, force at `c`) and its Psi, drawn as
     /// [`random_pair_3d`] draws pairs: one in six with the table's normal, -e_z, and Psi along it.
     fn random_wall_3d(rng: &mut ChaCha8Rng, k: usize, c: usize) -> (WallPair<D3>, Vec3) {
-        let on_axis = rng.random_range(0..6) == 0;
-        let (n, psi) = if on_axis {
-            (
-                Vec3::new(0.0, 0.0, -1.0),
-                Vec3::new(0.0, 0.0, pick(rng, 0.05)),
-            )
-        } else {
-            let u = Vec3::new(
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-                rng.random_range(-1.0..1.0),
-            );
-            (u * (1.0 / u.norm().max(1e-3)), vec3(rng, 0.05))
-        };
-        let scale = if rng.random_range(0..8) == 0 {
-            0.0
-        } else {
-            1.0
-        };
+        let (n, psi) = random_normal_and_psi(rng, -1.0);
+        let scale = zero_one_in_eight(rng);
         let overlap = rng.random_range(0.4..0.6) * rng.random_range(1e-6..0.06);
         let wall = WallPair::<D3> {
             k,
