@@ -382,6 +382,29 @@ pub fn evaluate<D: Dim>(
     wall_state: &mut [Vec<PairState<D>>],
     sleep: &mut SleepState,
 ) {
+    if sleep.config.enabled || sleep.any_asleep() {
+        evaluate_in::<D, true>(p, dt, gravity, grains, work, nl, walls, wall_state, sleep);
+    } else {
+        evaluate_in::<D, false>(p, dt, gravity, grains, work, nl, walls, wall_state, sleep);
+    }
+}
+
+/// [`evaluate`] for a scene that may have sleepers (`SLEEPERS`), or for one where sleeping is
+/// off and every mobile grain is awake (`!SLEEPERS`): there no listed pair has two grains of flag
+/// 0 (a pair of fixed grains is not listed), so the tests for sleepers are compiled out.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn evaluate_in<D: Dim, const SLEEPERS: bool>(
+    p: &ContactParams,
+    dt: f64,
+    gravity: D::Vector,
+    grains: &mut Grains<D>,
+    work: &mut Work<D>,
+    nl: &mut NeighborList<D>,
+    walls: &[Wall<D>],
+    wall_state: &mut [Vec<PairState<D>>],
+    sleep: &mut SleepState,
+) {
     let n = grains.len();
     debug_assert!(work.onset.is_empty(), "onset corrections not consumed");
     assert!(nl.start.len() == n + 1 && sleep.flag.len() == n && work.vp.len() == n);
@@ -402,7 +425,11 @@ pub fn evaluate<D: Dim>(
         count_contacts(nc, inv_m, nl, wall_state);
         work.counted = Some(nl.generation());
     }
-    let sleeping = sleep.config.enabled;
+    let sleeping = SLEEPERS && sleep.config.enabled;
+    debug_assert!(
+        SLEEPERS || (0..n).all(|i| (sleep.flag[i] & AWAKE != 0) == (inv_m[i] != 0.0)),
+        "the sleeper-free evaluation with a sleeper"
+    );
     let flag = &sleep.flag[..n];
     let touches_awake = &mut sleep.touches_awake[..n];
     let wake = &mut sleep.wake[..n];
@@ -436,7 +463,8 @@ pub fn evaluate<D: Dim>(
         // A plain sleeper's row with only plain sleepers (or fixed grains) in it has nothing to
         // evaluate: one tight test, so that the pair test below mostly sees rows it evaluates
         // whole (where its branch is predictable).
-        if flag_i == 0
+        if SLEEPERS
+            && flag_i == 0
             && all_partners[start..end]
                 .iter()
                 .all(|&j| flag[j as usize] == 0)
@@ -449,8 +477,8 @@ pub fn evaluate<D: Dim>(
         for k in start..end {
             let j = all_partners[k] as usize;
             debug_assert!(j > i, "partner {j} of row {i} is not a later slot");
-            let flag_j = flag[j];
-            if flag_i | flag_j == 0 {
+            let flag_j = if SLEEPERS { flag[j] } else { AWAKE };
+            if SLEEPERS && flag_i | flag_j == 0 {
                 // Both asleep (or one fixed), neither on the boundary: frozen contact (its flag,
                 // and so its count, stays).
                 continue;
@@ -571,7 +599,7 @@ pub fn evaluate<D: Dim>(
                 continue; // fixed
             }
             let state = &mut states[i];
-            if flag[i] == 0 {
+            if SLEEPERS && flag[i] == 0 {
                 // A plain sleeper: frozen contact, as for grain pairs.
                 continue;
             }

@@ -316,6 +316,12 @@ impl SleepState {
         }
     }
 
+    /// Whether some grain sleeps: the grains are neither all moving nor fixed (the lists are
+    /// rebuilt at every change of the flags, see [`SleepState::rebuild_moving`]).
+    pub fn any_asleep(&self) -> bool {
+        self.moving.len() + self.fixed.len() != self.flag.len()
+    }
+
     /// Number of sleeping grains.
     pub fn sleeping_count(&self) -> usize {
         self.asleep.iter().filter(|&&a| a).count()
