@@ -4,10 +4,15 @@
 //! the same steps through each copy and compared grain by grain, bit for bit. On a CPU without
 //! AVX both runs take the baseline copy and the test checks nothing more than determinism (it
 //! says so).
+//!
+//! The force evaluation is compiled twice as well: with the sleeper tests, and without them for a
+//! scene where sleeping is off and every mobile grain is awake. Fed 2D and 3D runs with sleeping
+//! off are continued through each (`SleepState::sleeper_tests_always`) and compared the same way.
 
 use sandpile::dem::scene::{Scene, TableDim};
 mod compare_runs;
-use compare_runs::{grains_and_contacts as state, sleeping_pile_2d, wall_table_3d};
+use compare_runs::{config, fed, grains_and_contacts as state, sleeping_pile_2d, wall_table_3d};
+use sandpile::dem::D2;
 
 /// Continues `scene` for `steps` steps through each copy of the step; returns how many grains
 /// were asleep at some check and how many grain-grain contacts there were at the end.
@@ -50,5 +55,49 @@ fn step_copies_agree_2d() {
 fn step_copies_agree_3d() {
     let s = wall_table_3d(true);
     let (_, contacts) = compare(&s, 1000);
+    assert!(contacts > 20, "only {contacts} contacts: not a pile");
+}
+
+/// Continues `scene` (sleeping off) for `steps` steps with the evaluation without sleeper tests
+/// and with them; returns the number of grain-grain contacts at the end.
+fn compare_evaluations<D: TableDim>(scene: &Scene<D>, steps: usize) -> usize {
+    let (mut a, mut b) = (scene.world.clone(), scene.world.clone());
+    b.sleep.sleeper_tests_always = true;
+    for k in 0..steps {
+        assert!(
+            !a.sleep.config.enabled && !a.sleep.any_asleep(),
+            "the run without sleeper tests has a sleeper"
+        );
+        a.step();
+        b.step();
+        if k % 100 == 99 {
+            assert_eq!(
+                state(&a),
+                state(&b),
+                "the evaluations differ after {} steps",
+                k + 1
+            );
+        }
+    }
+    assert_eq!(state(&a), state(&b), "the evaluations differ at the end");
+    a.neighbors.touching().len()
+}
+
+/// 2D, w = 16 fed at T = 2 with sleeping off for 8 time units, then 2000 steps through each
+/// evaluation.
+#[test]
+fn evaluations_with_and_without_sleeper_tests_agree_2d() {
+    let text = "width = 16\nduration = 1\nseed = 4\nfeed_interval = 2\n";
+    let s = fed::<D2>(&config(text), 8.0);
+    let contacts = compare_evaluations(&s, 2000);
+    assert!(contacts > 20, "only {contacts} contacts: not a pile");
+}
+
+/// 3D, the small wall table of `step_copies_agree_3d` with sleeping off, then 1000 steps through
+/// each evaluation.
+#[test]
+fn evaluations_with_and_without_sleeper_tests_agree_3d() {
+    let s = wall_table_3d(false);
+    let contacts = compare_evaluations(&s, 1000);
     assert!(contacts > 20, "only {contacts} contacts: not a pile");
 }

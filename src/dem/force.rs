@@ -382,7 +382,7 @@ pub fn evaluate<D: Dim>(
     wall_state: &mut [Vec<PairState<D>>],
     sleep: &mut SleepState,
 ) {
-    if sleep.config.enabled || sleep.any_asleep() {
+    if sleep.config.enabled || sleep.any_asleep() || sleep.sleeper_tests_always {
         evaluate_in::<D, true>(p, dt, gravity, grains, work, nl, walls, wall_state, sleep);
     } else {
         evaluate_in::<D, false>(p, dt, gravity, grains, work, nl, walls, wall_state, sleep);

@@ -200,6 +200,11 @@ pub struct SleepState {
     /// Slots of the fixed grains, ascending: their (prescribed) velocities are what their
     /// contacts see, so a driven boundary grain works like a moving wall.
     pub fixed: Vec<u32>,
+    /// Have the force evaluation keep its sleeper tests even when sleeping is off and every
+    /// mobile grain is awake (where it otherwise runs a copy without them,
+    /// [`crate::dem::force::evaluate`]): the same bits, slower; for the test that checks so.
+    /// Default false.
+    pub sleeper_tests_always: bool,
     /// Grains put to sleep so far.
     pub slept: u64,
     /// Grains woken so far.
@@ -265,6 +270,7 @@ impl SleepState {
             // Lists of slots, rebuilt from the flags (`rebuild_moving`).
             moving: _,
             fixed: _,
+            sleeper_tests_always: _,
             slept: _,
             woken: _,
             froze: _,
