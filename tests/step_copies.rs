@@ -12,27 +12,50 @@
 use sandpile::dem::scene::{Scene, TableDim};
 mod compare_runs;
 use compare_runs::{config, fed, grains_and_contacts as state, sleeping_pile_2d, wall_table_3d};
-use sandpile::dem::D2;
+use sandpile::dem::{World, D2};
 
-/// Continues `scene` for `steps` steps through each copy of the step; returns how many grains
-/// were asleep at some check and how many grain-grain contacts there were at the end.
-fn compare<D: TableDim>(scene: &Scene<D>, steps: usize) -> (usize, usize) {
-    let (mut a, mut b) = (scene.world.clone(), scene.world.clone());
-    let mut slept = 0;
+/// Continues `a` with `World::step` and `b` with `step_b` for `steps` steps, and compares them
+/// grain by grain and contact by contact, bit for bit, every 100 steps and at the end (`what`
+/// names the two in the messages). `after` sees `a` after each step (with the step's index).
+fn continue_both<D: TableDim>(
+    (mut a, mut b): (World<D>, World<D>),
+    steps: usize,
+    step_b: fn(&mut World<D>),
+    what: &str,
+    mut after: impl FnMut(usize, &World<D>),
+) -> World<D> {
     for k in 0..steps {
         a.step();
-        b.step_baseline();
+        step_b(&mut b);
+        after(k, &a);
         if k % 100 == 99 {
             assert_eq!(
                 state(&a),
                 state(&b),
-                "the copies differ after {} steps",
+                "the {what} differ after {} steps",
                 k + 1
             );
-            slept = slept.max(a.sleep.asleep.iter().filter(|&&s| s).count());
         }
     }
-    assert_eq!(state(&a), state(&b), "the copies differ at the end");
+    assert_eq!(state(&a), state(&b), "the {what} differ at the end");
+    a
+}
+
+/// Continues `scene` for `steps` steps through each copy of the step; returns how many grains
+/// were asleep at some check and how many grain-grain contacts there were at the end.
+fn compare<D: TableDim>(scene: &Scene<D>, steps: usize) -> (usize, usize) {
+    let mut slept = 0;
+    let a = continue_both(
+        (scene.world.clone(), scene.world.clone()),
+        steps,
+        World::step_baseline,
+        "copies",
+        |k, a| {
+            if k % 100 == 99 {
+                slept = slept.max(a.sleep.asleep.iter().filter(|&&s| s).count());
+            }
+        },
+    );
     #[cfg(target_arch = "x86_64")]
     if !std::arch::is_x86_feature_detected!("avx") {
         println!("this CPU has no AVX: both runs took the baseline copy");
@@ -61,25 +84,22 @@ fn step_copies_agree_3d() {
 /// Continues `scene` (sleeping off) for `steps` steps with the evaluation without sleeper tests
 /// and with them; returns the number of grain-grain contacts at the end.
 fn compare_evaluations<D: TableDim>(scene: &Scene<D>, steps: usize) -> usize {
-    let (mut a, mut b) = (scene.world.clone(), scene.world.clone());
+    let mut b = scene.world.clone();
     b.sleep.sleeper_tests_always = true;
-    for k in 0..steps {
+    let premise = |a: &World<D>| {
         assert!(
-            !a.sleep.config.enabled && !a.sleep.any_asleep(),
+            a.sleep.sleeper_free(),
             "the run without sleeper tests has a sleeper"
-        );
-        a.step();
-        b.step();
-        if k % 100 == 99 {
-            assert_eq!(
-                state(&a),
-                state(&b),
-                "the evaluations differ after {} steps",
-                k + 1
-            );
-        }
-    }
-    assert_eq!(state(&a), state(&b), "the evaluations differ at the end");
+        )
+    };
+    premise(&scene.world);
+    let a = continue_both(
+        (scene.world.clone(), b),
+        steps,
+        World::step,
+        "evaluations",
+        |_, a| premise(a),
+    );
     a.neighbors.touching().len()
 }
 

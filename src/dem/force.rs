@@ -382,10 +382,10 @@ pub fn evaluate<D: Dim>(
     wall_state: &mut [Vec<PairState<D>>],
     sleep: &mut SleepState,
 ) {
-    if sleep.config.enabled || sleep.any_asleep() || sleep.sleeper_tests_always {
-        evaluate_in::<D, true>(p, dt, gravity, grains, work, nl, walls, wall_state, sleep);
-    } else {
+    if sleep.sleeper_free() && !sleep.sleeper_tests_always {
         evaluate_in::<D, false>(p, dt, gravity, grains, work, nl, walls, wall_state, sleep);
+    } else {
+        evaluate_in::<D, true>(p, dt, gravity, grains, work, nl, walls, wall_state, sleep);
     }
 }
 

@@ -328,6 +328,12 @@ impl SleepState {
         self.moving.len() + self.fixed.len() != self.flag.len()
     }
 
+    /// Whether sleeping is off and no grain sleeps: every mobile grain is awake, which is what
+    /// the force evaluation's copy without sleeper tests needs ([`crate::dem::force::evaluate`]).
+    pub fn sleeper_free(&self) -> bool {
+        !self.config.enabled && !self.any_asleep()
+    }
+
     /// Number of sleeping grains.
     pub fn sleeping_count(&self) -> usize {
         self.asleep.iter().filter(|&&a| a).count()
