@@ -660,7 +660,10 @@ fn mark_late_row(late_rows: &mut Vec<u32>, i: u32) {
 }
 
 /// Adds the forces of the contacts `range` (indices into `contacts` and the per-contact forces) to
-/// both grains of each, in that order.
+/// both grains of each, in that order. A run of contacts of one row `i` sums grain i's force and
+/// torque in registers and stores them at the run's end: the same additions in the same order as
+/// adding to `f[i]` at each contact (its partners are later slots, so no other contact of the run
+/// touches `f[i]`), without a store and reload between them.
 #[inline(always)]
 fn add_contacts<D: Dim>(
     f: &mut [D::Vector],
@@ -672,12 +675,22 @@ fn add_contacts<D: Dim>(
     range: std::ops::Range<usize>,
 ) {
     let (contacts, force, ncf) = (&contacts[range.clone()], &force[range.clone()], &ncf[range]);
-    for ((&(i, j), &force), &ncf) in contacts.iter().zip(force).zip(ncf) {
-        let (i, j) = (i as usize, j as usize);
-        f[i] += force;
-        tau[i] += ncf * r[i];
-        f[j] -= force;
-        tau[j] += ncf * r[j];
+    let mut c = 0;
+    while c < contacts.len() {
+        let row = contacts[c].0;
+        let i = row as usize;
+        let (mut fi, mut taui, ri) = (f[i], tau[i], r[i]);
+        while c < contacts.len() && contacts[c].0 == row {
+            let j = contacts[c].1 as usize;
+            debug_assert!(j != i, "contact {c} of grain {i} with itself");
+            fi += force[c];
+            taui += ncf[c] * ri;
+            f[j] -= force[c];
+            tau[j] += ncf[c] * r[j];
+            c += 1;
+        }
+        f[i] = fi;
+        tau[i] = taui;
     }
 }
 
