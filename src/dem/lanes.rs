@@ -397,22 +397,33 @@ impl LaneLoop for Lanes3d {
                 (dist2[l], ri[l], rj[l]) = (h.f_n, h.p2, h.len2);
             }
         } else {
-            // In: x_j - x_i; out: the unit normal n.
-            let [dx, dy, dz] = &mut self.d;
+            // 0: the normal alone, so that its square root and division overlap across many
+            // contacts (the rest of the head is a long chain of its own). In: x_j - x_i (d) and
+            // |x_j - x_i|^2 (dist2); out: the unit normal n (d) and |x_j - x_i| (dist2).
+            {
+                let [dx, dy, dz] = &mut self.d;
+                let dist2 = &mut self.dist2;
+                for l in 0..n {
+                    // pair_contact: n = d * (1 / dist).
+                    let dist = dist2[l].sqrt();
+                    let inv = 1.0 / dist;
+                    (dx[l], dy[l], dz[l]) = (dx[l] * inv, dy[l] * inv, dz[l] * inv);
+                    dist2[l] = dist;
+                }
+            }
+            // In: the unit normal n, kept.
+            let [dx, dy, dz] = &self.d;
             // In: the velocities; out: the tangential slip v_t (vi) and the transported Psi's
             // projection q (vj).
             let [vix, viy, viz] = &mut self.vi;
             let [vjx, vjy, vjz] = &mut self.vj;
             let [wix, wiy, wiz] = &self.wi;
             let [wjx, wjy, wjz] = &self.wj;
-            // In: |x_j - x_i|^2 and the radii; out: F_n (dist2), |q|^2 (ri), |Psi|^2 (rj).
+            // In: |x_j - x_i| and the radii; out: F_n (dist2), |q|^2 (ri), |Psi|^2 (rj).
             let (dist2, ri, rj) = (&mut self.dist2, &mut self.ri, &mut self.rj);
             let [psx, psy, psz] = &self.psi;
             for l in 0..n {
-                // pair_contact: n = d * (1 / dist).
-                let dist = dist2[l].sqrt();
-                let inv = 1.0 / dist;
-                let (nx, ny, nz) = (dx[l] * inv, dy[l] * inv, dz[l] * inv);
+                let (dist, nx, ny, nz) = (dist2[l], dx[l], dy[l], dz[l]);
                 // v_rel = (v_i + w_i x (n r_i)) - (v_j + w_j x (n (-r_j))); a x b =
                 // (a_y b_z - a_z b_y, a_z b_x - a_x b_z, a_x b_y - a_y b_x).
                 let (rix, riy, riz) = (nx * ri[l], ny * ri[l], nz * ri[l]);
@@ -429,7 +440,6 @@ impl LaneLoop for Lanes3d {
                 let ss = (wix[l] + wjx[l], wiy[l] + wjy[l], wiz[l] + wjz[l]);
                 let ps = (psx[l], psy[l], psz[l]);
                 let h = law_head_3d((nx, ny, nz), vr, overlap, ss, ps, neg_k_n, eta_n, dt);
-                (dx[l], dy[l], dz[l]) = (nx, ny, nz);
                 (vix[l], viy[l], viz[l]) = h.v_t;
                 (vjx[l], vjy[l], vjz[l]) = h.q;
                 (dist2[l], ri[l], rj[l]) = (h.f_n, h.p2, h.len2);
