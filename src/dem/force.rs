@@ -47,7 +47,8 @@ pub struct Work<D: Dim> {
     /// Slots that received an onset correction this step.
     pub onset: Vec<u32>,
 
-    /// The grains (i, j) of every pair in contact this step, in list order.
+    /// The grains (i, j) of every pair in contact this step, in list order (the first ones: the
+    /// array is kept as long as the list, so that the pair pass stores without growing it).
     contacts: Vec<(u32, u32)>,
     /// This step's new contacts' onset corrections, in list order; added to `dj`, `dl` in partner
     /// slot order after the pair pass.
@@ -450,9 +451,20 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
 
     let (row_start, all_partners) = (&nl.start[..n + 1], &nl.partner[..]);
     let states = &mut nl.state[..];
-    contacts.clear();
     onsets.clear();
     steady.clear();
+    // Room for every listed pair in contact and every grain on every wall, made once (the
+    // arrays only grow), so that the pass stores each contact without a length check and count.
+    if contacts.len() < states.len() {
+        contacts.resize(states.len(), (0, 0));
+    }
+    let most = states.len() + n * walls.len();
+    if pair_out.force.len() < most {
+        pair_out.force.resize(most, D::Vector::zero());
+        pair_out.n_cross_ft.resize(most, D::AngVector::zero());
+    }
+    // The contacts found so far (`contacts[..used]`).
+    let mut used = 0;
 
     // First pass, in list order: which pairs touch; the contact counts and the onset corrections
     // (nothing else adds to those); the force of each contact (a new one at once, a steady one
@@ -504,12 +516,9 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
             if sleeping && (flag_i ^ flag_j) & AWAKE != 0 {
                 sleep_touch(touches_awake, wake, flag_i, flag_j, i, j, was_touching);
             }
-            let c = contacts.len();
-            contacts.push((i as u32, j as u32));
-            if pair_out.force.len() == c {
-                pair_out.force.push(D::Vector::zero());
-                pair_out.n_cross_ft.push(D::AngVector::zero());
-            }
+            let c = used;
+            contacts[c] = (i as u32, j as u32);
+            used += 1;
             let pair = SteadyPair {
                 k,
                 c,
@@ -567,7 +576,6 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
     // order of a single pass over sorted rows, so the same bits however the list orders a row
     // and the first pass evaluated the contacts). A row whose contacts lie in both of its runs
     // is merged by partner slot; the others are in that order already.
-    let used = contacts.len();
     let (pair_force, pair_ncf) = (&pair_out.force[..used], &pair_out.n_cross_ft[..used]);
     let contacts = &contacts[..used];
     let mut next = 0;
@@ -616,10 +624,6 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
             if state.touching {
                 let c = used + wall_contacts.len();
                 wall_contacts.push(i as u32);
-                if pair_out.force.len() == c {
-                    pair_out.force.push(D::Vector::zero());
-                    pair_out.n_cross_ft.push(D::AngVector::zero());
-                }
                 let contact = WallPair {
                     k: i,
                     c,
