@@ -61,6 +61,9 @@ pub struct Work<D: Dim> {
     /// The grain of each steady wall contact queued in `steady`, in slot order (one wall at a
     /// time); its force is at the same index after the pair contacts in `pair_out`.
     wall_contacts: Vec<u32>,
+    /// Per wall, the grains that may touch it until the next neighbour build, ascending (see
+    /// [`near_walls`]); made when the contacts are counted afresh (`counted`).
+    wall_near: Vec<Vec<u32>>,
     /// The neighbour list generation ([`NeighborList::generation`]) whose touching flags
     /// `grains.n_contacts` counts (`None`: not counted yet, or the grains, walls or wall contacts
     /// changed): the counts are kept up to date by each evaluation's changes of touching, and
@@ -424,6 +427,7 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
     reset_forces::<D>(gravity, m, inv_m, f, tau);
     if !work.counts_current(nl) {
         count_contacts(nc, inv_m, nl, wall_state);
+        near_walls(&mut work.wall_near, x, r, nl.skin, walls, wall_state);
         work.counted = Some(nl.generation());
     }
     let sleeping = SLEEPERS && sleep.config.enabled;
@@ -445,6 +449,7 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
         pair_out,
         steady,
         wall_contacts,
+        wall_near,
         counted: _,
     } = work;
     let (vp, wp) = (&vp[..n], &wp[..n]);
@@ -602,7 +607,8 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
     for (w, wall) in walls.iter().enumerate() {
         let states = &mut wall_state[w][..n];
         wall_contacts.clear();
-        for i in 0..n {
+        for &i in &wall_near[w] {
+            let i = i as usize;
             if inv_m[i] == 0.0 {
                 continue; // fixed
             }
@@ -650,6 +656,35 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
             let i = i as usize;
             f[i] += force;
             tau[i] += ncf * r[i];
+        }
+    }
+}
+
+/// Lists in `near[w]`, for each wall `w` in slot order, the grains that may touch it before the
+/// next neighbour build: those whose centre is nearer the wall's plane than `r_i + 2 skin` [d],
+/// and those touching it now. Until that build every grain stays within `skin / 2` of where it
+/// was at the last build, so within `skin` of where it is now (the list is made at a build, or
+/// later when the walls or their contacts changed); the second `skin` is a margin far above any
+/// rounding. So a grain not listed neither overlaps the wall ([`Wall::overlap`] needs the centre
+/// within `r_i` of the plane) nor has a contact with it to end: the wall loop skips only grains
+/// for which it would do nothing.
+fn near_walls<D: Dim>(
+    near: &mut Vec<Vec<u32>>,
+    x: &[D::Vector],
+    r: &[f64],
+    skin: f64,
+    walls: &[Wall<D>],
+    wall_state: &[Vec<PairState<D>>],
+) {
+    near.resize_with(walls.len(), Vec::new);
+    for ((near, wall), states) in near.iter_mut().zip(walls).zip(wall_state) {
+        near.clear();
+        for (i, (&xi, &ri)) in x.iter().zip(r).enumerate() {
+            let dist = (xi - wall.point).dot(wall.normal);
+            // A NaN distance is listed too, as the wall loop would evaluate it.
+            if dist.abs() < ri + 2.0 * skin || dist.is_nan() || states[i].touching {
+                near.push(i as u32);
+            }
         }
     }
 }
@@ -779,5 +814,103 @@ fn sleep_contact_changed(wake: &mut [bool], flag_i: u8, flag_j: u8, i: usize, j:
     }
     if flag_j & AWAKE == 0 && flag_i & AWAKE != 0 {
         wake[j] = true;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::dim::{Vec3, D3};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// [`near_walls`]' defining property: a grain it leaves out does not overlap the wall
+    /// ([`Wall::overlap`]) after any displacement of at most `skin` (the most a grain moves before
+    /// the next build, counted from where it is when the list is made), and every grain touching
+    /// the wall is listed. Grains are drawn around a disc wall and a tilted plane, within a few
+    /// diameters, a quarter of them just outside the listed band (`r + 2 skin` from the plane,
+    /// and a little more), one in ten flagged as touching.
+    #[test]
+    fn near_walls_lists_every_grain_that_can_touch_before_the_next_build() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let skin = 0.3;
+        let walls = [
+            Wall::<D3>::new(
+                Vec3::new(0.0, 0.0, 0.0),
+                Vec3::new(0.0, 0.0, 1.0),
+                Some(5.0),
+            ),
+            Wall::<D3>::new(Vec3::new(1.0, -2.0, 0.5), Vec3::new(0.3, -1.0, 0.2), None),
+        ];
+        let n = 4000;
+        let r: Vec<f64> = (0..n).map(|_| rng.random_range(0.35..0.65)).collect();
+        let x: Vec<Vec3> = (0..n)
+            .map(|i| {
+                let wall = &walls[i % 2];
+                let lateral = Vec3::new(
+                    rng.random_range(-6.0..6.0),
+                    rng.random_range(-6.0..6.0),
+                    rng.random_range(-6.0..6.0),
+                );
+                let lateral = lateral - wall.normal * lateral.dot(wall.normal);
+                let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+                let dist = match rng.random_range(0..4) {
+                    0 => sign * (r[i] + 2.0 * skin + rng.random_range(0.0..1e-3)),
+                    _ => rng.random_range(-3.0..3.0),
+                };
+                wall.point + lateral + wall.normal * dist
+            })
+            .collect();
+        let wall_state: Vec<Vec<PairState<D3>>> = (0..2)
+            .map(|_| {
+                (0..n)
+                    .map(|_| PairState {
+                        psi: Vec3::default(),
+                        touching: rng.random_range(0..10) == 0,
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut near = Vec::new();
+        near_walls(&mut near, &x, &r, skin, &walls, &wall_state);
+        assert_eq!(near.len(), 2);
+        let mut left_out = 0;
+        for (w, wall) in walls.iter().enumerate() {
+            assert!(
+                near[w].windows(2).all(|p| p[0] < p[1]),
+                "wall {w}: not ascending"
+            );
+            for i in 0..n {
+                if near[w].binary_search(&(i as u32)).is_ok() {
+                    continue;
+                }
+                left_out += 1;
+                assert!(
+                    !wall_state[w][i].touching,
+                    "wall {w}: touching grain {i} left out"
+                );
+                // The worst displacements: skin along either normal direction, and random ones.
+                let mut moves = vec![wall.normal * skin, wall.normal * -skin];
+                for _ in 0..20 {
+                    let v = Vec3::new(
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                        rng.random_range(-1.0..1.0),
+                    );
+                    moves.push(v * (skin * rng.random_range(0.0..1.0) / v.norm()));
+                }
+                for m in moves {
+                    assert!(
+                        wall.overlap(x[i] + m, r[i]).is_none(),
+                        "wall {w}: grain {i} left out overlaps after moving by {m:?}"
+                    );
+                }
+            }
+        }
+        // The draw leaves many grains out and lists many: the test sees both sides.
+        assert!(
+            left_out > n / 2 && left_out < 2 * n - n / 4,
+            "left out {left_out}"
+        );
     }
 }
