@@ -680,7 +680,7 @@ fn near_walls<D: Dim>(
     for ((near, wall), states) in near.iter_mut().zip(walls).zip(wall_state) {
         near.clear();
         for (i, (&xi, &ri)) in x.iter().zip(r).enumerate() {
-            let dist = (xi - wall.point).dot(wall.normal);
+            let dist = wall.distance(xi);
             // A NaN distance is listed too, as the wall loop would evaluate it.
             if dist.abs() < ri + 2.0 * skin || dist.is_nan() || states[i].touching {
                 near.push(i as u32);

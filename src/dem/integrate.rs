@@ -724,7 +724,7 @@ impl<D: Dim> World<D> {
             }
         }
         for wall in &self.walls {
-            gap = gap.min((xi - wall.point).dot(wall.normal).abs());
+            gap = gap.min(wall.distance(xi).abs());
         }
         let gap = gap - g.r[i];
         gap.is_finite().then_some(gap)

@@ -28,17 +28,22 @@ impl<D: Dim> Wall<D> {
         }
     }
 
+    /// The signed distance [d] of `x` from the wall's plane, positive on the grains' side.
+    #[inline(always)]
+    pub fn distance(&self, x: D::Vector) -> f64 {
+        (x - self.point).dot(self.normal)
+    }
+
     /// The overlap [d] of a grain of radius `r` at `x` with the wall, if they touch. Grains behind
     /// the plane (their centre more than r below it) or outside the disc do not touch.
     #[inline(always)]
     pub fn overlap(&self, x: D::Vector, r: f64) -> Option<f64> {
-        let rel = x - self.point;
-        let dist = rel.dot(self.normal);
+        let dist = self.distance(x);
         if dist >= r || dist <= -r {
             return None;
         }
         if let Some(radius) = self.radius {
-            let lateral = rel - self.normal * dist;
+            let lateral = (x - self.point) - self.normal * dist;
             if lateral.norm2() > radius * radius {
                 return None;
             }
