@@ -67,7 +67,7 @@ pub struct Work<D: Dim> {
     /// The neighbour list generation ([`NeighborList::generation`]) whose touching flags
     /// `grains.n_contacts` counts (`None`: not counted yet, or the grains, walls or wall contacts
     /// changed): the counts are kept up to date by each evaluation's changes of touching, and
-    /// counted afresh after a build or preload.
+    /// counted afresh after a build or preload, when `wall_near` is made afresh too.
     counted: Option<u64>,
 }
 
@@ -80,8 +80,9 @@ impl<D: Dim> Work<D> {
         self.dl.resize(n, D::AngVector::zero());
     }
 
-    /// Has the next evaluation count every grain's contacts afresh (after grains, walls or wall
-    /// contacts were changed other than by an evaluation).
+    /// Has the next evaluation count every grain's contacts afresh and list the grains near each
+    /// wall afresh (after grains, walls or wall contacts were changed other than by an
+    /// evaluation).
     pub fn recount_contacts(&mut self) {
         self.counted = None;
     }
@@ -458,12 +459,13 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
     let states = &mut nl.state[..];
     onsets.clear();
     steady.clear();
-    // Room for every listed pair in contact and every grain on every wall, made once (the
-    // arrays only grow), so that the pass stores each contact without a length check and count.
+    // Room for every listed pair in contact and every grain on one wall (each wall's forces go
+    // after the pairs' in turn), made once (the arrays only grow), so that the pass stores each
+    // contact without a length check and count.
     if contacts.len() < states.len() {
         contacts.resize(states.len(), (0, 0));
     }
-    let most = states.len() + n * walls.len();
+    let most = states.len() + n;
     if pair_out.force.len() < most {
         pair_out.force.resize(most, D::Vector::zero());
         pair_out.n_cross_ft.resize(most, D::AngVector::zero());
