@@ -13,21 +13,24 @@
 //! by the displacement the onset force would have caused was tried and measured worse: the
 //! worst case over onset phases rose from 0.17% to 0.31% for two free 2D grains at t_c/40.)
 //!
-//! The pairs are done in two passes: the first finds the contacts in list order and computes each
-//! one's force (a new contact at once, with its onset correction; the steady ones, touching since
-//! the last step, queued in the dimension's [`SteadyBatch`], which evaluates many at once in SIMD
-//! lanes, [`crate::dem::lanes`]); the second adds the forces to the grains row by row in partner
-//! slot order, so every sum is the one a single pass over slot-ordered rows would make, bit for
-//! bit. (The 3D list orders a row's touching pairs first, see [`NeighborList`]; the few rows that
-//! have a contact in both of their runs are merged back into slot order, and so are the onset
-//! corrections.) The walls come after the pairs, one at a time and grains in slot order; their
-//! steady contacts go through the same batch ([`SteadyBatch::push_wall`]).
+//! The pairs are done in one pass in list order: it finds the contacts and computes each one's
+//! force (a new contact at once, with its onset correction; the steady ones, touching since the
+//! last step, in the dimension's [`SteadyBatch`], which evaluates many at once in SIMD lanes,
+//! [`crate::dem::lanes`]). Every contact goes through the batch, a new one with its force given,
+//! and the batch adds the forces to the grains in the order they were queued, so that every sum
+//! is the one a single pass over slot-ordered rows would make, bit for bit. The exception is a row
+//! that the list keeps out of slot order (the 3D list orders a row's touching pairs first, see
+//! [`NeighborList`]; a row with a contact in both of its runs is merged back into slot order, as
+//! are the onset corrections): it is *held*, its forces kept per contact and summed at the row's
+//! end ([`SteadyBatch`]). The walls come after the pairs, one at a time and grains in slot order;
+//! their steady contacts go through the same batch ([`SteadyBatch::push_wall`]).
 //! This module knows the contact law's interface, not the integrator's or the neighbour search's
 //! insides.
 
 use super::contact::{normal_force, ContactParams};
 use super::dim::{Dim, Linear};
 use super::grain::Grains;
+use super::lanes::{Queue, LANES_BATCH};
 use super::neighbor::{merged_runs, NeighborList, PairState};
 use super::sleep::{SleepState, AWAKE};
 use super::wall::Wall;
@@ -53,14 +56,11 @@ pub struct Work<D: Dim> {
     /// This step's new contacts' onset corrections, in list order; added to `dj`, `dl` in partner
     /// slot order after the pair pass.
     onsets: Vec<PairOnset<D>>,
-    /// Per contact (same order): the force on i [m g] and n x F_t [m g]; after the pairs', those
-    /// of the current wall's steady contacts (in `wall_contacts`' order).
+    /// Per contact (same order): the force on i [m g] and n x F_t [m g], written for new
+    /// contacts (read back by the batch) and the contacts of held rows (summed from here).
     pair_out: PairOut<D>,
     /// The dimension's batch of steady contacts (see [`SteadyBatch`]).
     steady: D::Steady,
-    /// The grain of each steady wall contact queued in `steady`, in slot order (one wall at a
-    /// time); its force is at the same index after the pair contacts in `pair_out`.
-    wall_contacts: Vec<u32>,
     /// Per wall, the grains that may touch it until the next neighbour build, ascending (see
     /// [`near_walls`]); made when the contacts are counted afresh (`counted`).
     wall_near: Vec<Vec<u32>>,
@@ -117,7 +117,9 @@ struct PairOnset<D: Dim> {
     dl: D::AngVector,
 }
 
-/// The force on grain i of every pair in contact this step, in list order.
+/// The force on grain i of the pairs in contact this step, by their index among the contacts (in
+/// list order); written for new contacts and the contacts of held rows only (see
+/// [`SteadyBatch`]).
 #[derive(Clone, Debug, Default)]
 pub struct PairOut<D: Dim> {
     /// Force on i [m g] (on j: its negative).
@@ -133,8 +135,12 @@ pub struct PairOut<D: Dim> {
 pub struct SteadyPair<D: Dim> {
     /// The pair's index in the neighbour list (where its history is).
     pub k: usize,
-    /// Its index among this step's contacts (where its force goes in [`PairOut`]).
+    /// Its index among this step's contacts (where its force goes in [`PairOut`] if its row is
+    /// held).
     pub c: usize,
+    /// The grains' slots (i < j), whose force sums get its force.
+    pub i: usize,
+    pub j: usize,
     /// x_j - x_i [d].
     pub d: D::Vector,
     /// |x_j - x_i|^2 [d^2], as the touching test computed it.
@@ -155,10 +161,8 @@ pub struct SteadyPair<D: Dim> {
 /// fixed grain). A batch evaluates it with [`steady_wall_contact`]'s arithmetic.
 #[derive(Clone, Copy, Debug)]
 pub struct WallPair<D: Dim> {
-    /// The grain's slot (where its history with this wall is).
+    /// The grain's slot (where its history with this wall is, and whose sums get its force).
     pub k: usize,
-    /// Its index in [`PairOut`] (where its force goes).
-    pub c: usize,
     /// The unit normal from the grain to the wall.
     pub n: D::Vector,
     /// The overlap X [d] (> 0).
@@ -182,26 +186,56 @@ pub fn steady_wall_contact<D: Dim>(
     contact(p, dt, wall.n, wall.overlap, wall.v_rel, wall.spin, state).steady()
 }
 
+/// Where a batch puts the forces it evaluated: the grains' sums, and the per-contact outputs of
+/// held rows (where it also finds the forces of contacts queued as evaluated,
+/// [`SteadyBatch::push_evaluated`]).
+pub struct Sums<'a, D: Dim> {
+    /// Each grain's force [m g].
+    pub f: &'a mut [D::Vector],
+    /// Each grain's torque [m g d].
+    pub tau: &'a mut [D::AngVector],
+    /// Radii [d]: the lever arms of n x F_t.
+    pub r: &'a [f64],
+    /// Per-contact forces, at the contacts' indices.
+    pub out: &'a mut PairOut<D>,
+}
+
 /// How a dimension evaluates its steady contacts: queued and evaluated many at once
 /// ([`crate::dem::lanes`]: [`crate::dem::lanes::Lanes2d`], [`crate::dem::lanes::Lanes3d`]). Every
 /// contact gets exactly the IEEE operations of [`steady_contact`] (a wall contact, of
-/// [`steady_wall_contact`]), so the forces are the same bits as evaluating them one by one; they
-/// are summed afterwards by [`evaluate`]: the pairs' in list order by its second pass, the walls'
-/// after each wall's batch ran.
+/// [`steady_wall_contact`]), so the forces are the same bits as evaluating them one by one.
+///
+/// A flush adds the forces of the queued pairs to `sums` in the order they were pushed: for each
+/// pair, F to `f[i]`, (n x F_t) r_i to `tau[i]`, -F to `f[j]`, (n x F_t) r_j to `tau[j]`, the
+/// additions a single pass over the pairs in that order makes. Pairs of a *held* row
+/// ([`Queue::hold`]: those queued from a mark on, until [`Queue::release`]) are instead written
+/// to `sums.out` at `pair.c`, for the caller to sum. A wall contact's force goes to its grain,
+/// `f[k]` and `tau[k]` (a grain has one contact per wall, so their order does not matter).
 pub trait SteadyBatch<D: Dim>: Clone + std::fmt::Debug + Default + Send + Sync {
-    /// Takes one steady contact; writes its force into `out` (at `pair.c`) and its new history
-    /// into `states[pair.k]`, now or at the next [`SteadyBatch::flush`]. Its history is read now:
-    /// `states[pair.k]` must not change until then.
+    /// Takes one steady contact, evaluated now or at the next [`SteadyBatch::flush`], which
+    /// writes its new history into `states[pair.k]` and its force into `sums`. Its history is read
+    /// now: `states[pair.k]` must not change until then.
     fn push(
         &mut self,
         p: &ContactParams,
         dt: f64,
         pair: SteadyPair<D>,
         states: &mut [PairState<D>],
-        out: &mut PairOut<D>,
+        sums: &mut Sums<D>,
+    );
+    /// Takes a pair evaluated by the caller (a new contact), `ids` = (k, c, i, j) as in
+    /// [`SteadyPair`], whose force is in `sums.out` at `c` and new history in `states[k]`, so
+    /// that its force is summed in its place among the queued pairs'.
+    fn push_evaluated(
+        &mut self,
+        p: &ContactParams,
+        dt: f64,
+        ids: (usize, usize, usize, usize),
+        states: &mut [PairState<D>],
+        sums: &mut Sums<D>,
     );
     /// Takes one steady wall contact, as [`SteadyBatch::push`] takes a pair (its history is
-    /// `states[wall.k]`, its force goes to `out` at `wall.c`). The default evaluates it at once
+    /// `states[wall.k]`, its force goes to grain `wall.k`). The default evaluates it at once
     /// with [`steady_wall_contact`]. A batch writes every queued history into the `states` of the
     /// flush that runs it, so flush before the table changes: between pairs and walls (a batch
     /// may panic there) and between one wall and the next (nothing can tell those apart).
@@ -212,23 +246,26 @@ pub trait SteadyBatch<D: Dim>: Clone + std::fmt::Debug + Default + Send + Sync {
         dt: f64,
         wall: WallPair<D>,
         states: &mut [PairState<D>],
-        out: &mut PairOut<D>,
+        sums: &mut Sums<D>,
     ) {
         let o = steady_wall_contact(p, dt, &wall, &mut states[wall.k]);
-        out.force[wall.c] = o.force;
-        out.n_cross_ft[wall.c] = o.n_cross_ft;
+        sums.f[wall.k] += o.force;
+        sums.tau[wall.k] += o.n_cross_ft * sums.r[wall.k];
     }
     /// Forgets every queued contact without evaluating it (what an evaluation that stopped
-    /// half-way, by a panic, may have left).
+    /// half-way, by a panic, may have left), and any hold.
     fn clear(&mut self);
-    /// Evaluates every queued contact.
+    /// Evaluates every queued contact and puts its force in place.
     fn flush(
         &mut self,
         p: &ContactParams,
         dt: f64,
         states: &mut [PairState<D>],
-        out: &mut PairOut<D>,
+        sums: &mut Sums<D>,
     );
+    /// The batch's bookkeeping of the queued contacts (for marks and holds).
+    fn queue(&self) -> &Queue;
+    fn queue_mut(&mut self) -> &mut Queue;
 }
 
 /// The contact of a listed pair (i, j) from what the pair pass found: the unit normal, the slip
@@ -449,36 +486,56 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
         onsets,
         pair_out,
         steady,
-        wall_contacts,
         wall_near,
         counted: _,
     } = work;
     let (vp, wp) = (&vp[..n], &wp[..n]);
 
-    let (row_start, all_partners) = (&nl.start[..n + 1], &nl.partner[..]);
+    let (row_start, row_mid, all_partners) = (&nl.start[..n + 1], &nl.mid[..n], &nl.partner[..]);
     let states = &mut nl.state[..];
     onsets.clear();
     steady.clear();
-    // Room for every listed pair in contact and every grain on one wall (each wall's forces go
-    // after the pairs' in turn), made once (the arrays only grow), so that the pass stores each
-    // contact without a length check and count.
+    // Room for every listed pair in contact, made once (the arrays only grow), so that the pass
+    // stores each contact without a length check and count.
     if contacts.len() < states.len() {
         contacts.resize(states.len(), (0, 0));
     }
-    let most = states.len() + n;
-    if pair_out.force.len() < most {
-        pair_out.force.resize(most, D::Vector::zero());
-        pair_out.n_cross_ft.resize(most, D::AngVector::zero());
+    if pair_out.force.len() < states.len() {
+        pair_out.force.resize(states.len(), D::Vector::zero());
+        pair_out
+            .n_cross_ft
+            .resize(states.len(), D::AngVector::zero());
     }
+    let mut sums = Sums {
+        f,
+        tau,
+        r,
+        out: pair_out,
+    };
     // The contacts found so far (`contacts[..used]`).
     let mut used = 0;
+    // The rows kept out of partner slot order since the build (ascending), held from the start:
+    // the next one is `late_rows[late]` (u32::MAX: none).
+    let late_rows = &nl.late_rows[..];
+    // Only a 3D list has rows in two runs (see [`NeighborList`]); in 2D none is ever held, and
+    // the bookkeeping below is compiled out.
+    let two_runs = D::D == 3;
+    let mut late = 0;
+    let mut next_late = late_rows.first().map_or(u32::MAX, |&r| r);
 
-    // First pass, in list order: which pairs touch; the contact counts and the onset corrections
+    // The pairs, in list order: which pairs touch; the contact counts and the onset corrections
     // (nothing else adds to those); the force of each contact (a new one at once, a steady one
-    // through the dimension's batch) into `pair_out`; the sleep bookkeeping (flags only).
+    // through the dimension's batch, which adds it to the grains' sums); the sleep bookkeeping
+    // (flags only).
     for i in 0..n {
         let flag_i = flag[i];
         let (start, end) = (row_start[i] as usize, row_start[i + 1] as usize);
+        // Taken before a sleeper's row is skipped, so that `next_late` stays at row i or after.
+        let late_row = two_runs && i as u32 == next_late;
+        if late_row {
+            late += 1;
+            next_late = late_rows.get(late).map_or(u32::MAX, |&r| r);
+        }
         // A plain sleeper's row with only plain sleepers (or fixed grains) in it has nothing to
         // evaluate: one tight test, so that the pair test below mostly sees rows it evaluates
         // whole (where its branch is predictable).
@@ -490,6 +547,21 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
         {
             continue;
         }
+        // Whether the row is held (summed at its end from `pair_out`, see the module doc): a row
+        // out of slot order, or one with a second run that cannot be queued whole. Any other row
+        // with a second run is held from the moment a pair of that run touches, which needs all
+        // its contacts still queued: so the batch is flushed here unless the whole row fits.
+        let mid = row_mid[i] as usize;
+        let may_turn_late = two_runs && mid < end;
+        let mut held = late_row || (may_turn_late && end - start > LANES_BATCH);
+        if held {
+            let from = steady.queue().mark();
+            steady.queue_mut().hold(from);
+        } else if may_turn_late && steady.queue().queued() + (end - start) > LANES_BATCH {
+            steady.flush(p, dt, states, &mut sums);
+        }
+        let row_mark = steady.queue().mark();
+        let first = used;
         let xi = x[i];
         let ri = r[i];
         let (vpi, wpi) = (vp[i], wp[i]);
@@ -529,6 +601,8 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
             let pair = SteadyPair {
                 k,
                 c,
+                i,
+                j,
                 d,
                 dist2,
                 ri,
@@ -539,14 +613,21 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
                 wpj: wp[j],
             };
             if was_touching {
-                steady.push(p, dt, pair, states, pair_out);
+                steady.push(p, dt, pair, states, &mut sums);
             } else {
-                // A new contact: one more for each grain.
+                // A new contact: one more for each grain; evaluated here and queued as
+                // evaluated. In the row's second run, it puts the row out of slot order: held
+                // from its start (its contacts queued so far with it).
+                if may_turn_late && k >= mid && !held {
+                    steady.queue_mut().hold(row_mark);
+                    held = true;
+                }
                 nc[i] += 1;
                 nc[j] += 1;
                 let out = pair_contact(p, dt, &pair, state);
-                pair_out.force[c] = out.force;
-                pair_out.n_cross_ft[c] = out.n_cross_ft;
+                sums.out.force[c] = out.force;
+                sums.out.n_cross_ft[c] = out.n_cross_ft;
+                steady.push_evaluated(p, dt, (k, c, i, j), states, &mut sums);
                 let o = out.onset.expect("a new contact has an onset correction");
                 onsets.push(PairOnset {
                     i: i as u32,
@@ -557,15 +638,22 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
                 });
             }
         }
+        if held {
+            // The row's forces, all evaluated by the flush, summed in partner slot order after
+            // those of every earlier row (the flush adds the queued ones before it).
+            steady.flush(p, dt, states, &mut sums);
+            steady.queue_mut().release();
+            add_row_in_slot_order::<D>(&mut sums, contacts, first..used);
+        }
     }
-    steady.flush(p, dt, states, pair_out);
+    steady.flush(p, dt, states, &mut sums);
 
     // The onset corrections in partner slot order within each row (the list's runs may hold a
     // row's new contacts out of that order): the order of a single pass over sorted rows. (A few
     // per step at most, nearly always in order already, which the stable sort finds in one scan.)
     onsets.sort_by_key(|o| (o.i, o.j));
     for &PairOnset { i, j, k, dj, dl } in onsets.iter() {
-        if k >= nl.mid[i as usize] {
+        if k >= row_mid[i as usize] {
             // A pair of the row's second run touches: the row's contacts may be out of partner
             // slot order until the next build.
             mark_late_row(&mut nl.late_rows, i);
@@ -579,36 +667,11 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
         work_onset.push(j as u32);
     }
 
-    // Second pass: the force sums, contact by contact, row by row in partner slot order (the
-    // order of a single pass over sorted rows, so the same bits however the list orders a row
-    // and the first pass evaluated the contacts). A row whose contacts lie in both of its runs
-    // is merged by partner slot; the others are in that order already.
-    let (pair_force, pair_ncf) = (&pair_out.force[..used], &pair_out.n_cross_ft[..used]);
-    let contacts = &contacts[..used];
-    let mut next = 0;
-    for &row in nl.late_rows.iter() {
-        // The row's contacts (`contacts` is in row order), from `next` on.
-        let begin = next + contacts[next..].partition_point(|c| c.0 < row);
-        let end = begin + contacts[begin..].partition_point(|c| c.0 == row);
-        add_contacts::<D>(f, tau, r, contacts, pair_force, pair_ncf, next..begin);
-        // The second run's contacts start at the first descent of the partner slots (none: the
-        // row is in order).
-        let mid = (begin + 1..end)
-            .find(|&c| contacts[c].1 < contacts[c - 1].1)
-            .unwrap_or(end);
-        for c in merged_runs(begin..mid, mid..end, |a, b| contacts[a].1 < contacts[b].1) {
-            add_contacts::<D>(f, tau, r, contacts, pair_force, pair_ncf, c..c + 1);
-        }
-        next = end;
-    }
-    add_contacts::<D>(f, tau, r, contacts, pair_force, pair_ncf, next..used);
-
     // The walls, one at a time, grains in slot order: a new contact at once (with its onset
-    // correction), the steady ones through the batch, their forces added after it ran. A grain
-    // has at most one contact per wall, so each grain's sum is in wall order as one pass makes it.
+    // correction), the steady ones through the batch. A grain has at most one contact per wall,
+    // so each grain's sum is in wall order as one pass makes it.
     for (w, wall) in walls.iter().enumerate() {
         let states = &mut wall_state[w][..n];
-        wall_contacts.clear();
         for &i in &wall_near[w] {
             let i = i as usize;
             if inv_m[i] == 0.0 {
@@ -630,35 +693,26 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
             let ri = r[i];
             let v_rel = vp[i] + D::spin_velocity(wp[i], nrm * ri);
             if state.touching {
-                let c = used + wall_contacts.len();
-                wall_contacts.push(i as u32);
                 let contact = WallPair {
                     k: i,
-                    c,
                     n: nrm,
                     overlap,
                     v_rel,
                     spin: wp[i],
                 };
-                steady.push_wall(p, dt, contact, states, pair_out);
+                steady.push_wall(p, dt, contact, states, &mut sums);
                 continue;
             }
             nc[i] += 1;
             let out = contact(p, dt, nrm, overlap, v_rel, wp[i], state);
-            f[i] += out.force;
-            tau[i] += out.n_cross_ft * ri;
+            sums.f[i] += out.force;
+            sums.tau[i] += out.n_cross_ft * ri;
             let o = out.onset.expect("a new contact has an onset correction");
             work_dj[i] += o.dj;
             work_dl[i] += o.dl * ri;
             work_onset.push(i as u32);
         }
-        steady.flush(p, dt, states, pair_out);
-        let (force, ncf) = (&pair_out.force[used..], &pair_out.n_cross_ft[used..]);
-        for ((&i, &force), &ncf) in wall_contacts.iter().zip(force).zip(ncf) {
-            let i = i as usize;
-            f[i] += force;
-            tau[i] += ncf * r[i];
-        }
+        steady.flush(p, dt, states, &mut sums);
     }
 }
 
@@ -697,6 +751,29 @@ fn near_walls<D: Dim>(
 fn mark_late_row(late_rows: &mut Vec<u32>, i: u32) {
     if let Err(at) = late_rows.binary_search(&i) {
         late_rows.insert(at, i);
+    }
+}
+
+/// Adds the forces of one row's contacts `range` (indices into `contacts` and `sums.out`, in list
+/// order) to both grains of each, in partner slot order: where the row's contacts lie in both of
+/// its runs, the second run starts at the first descent of the partner slots and the two are
+/// merged; otherwise they are in that order already.
+fn add_row_in_slot_order<D: Dim>(
+    sums: &mut Sums<D>,
+    contacts: &[(u32, u32)],
+    range: std::ops::Range<usize>,
+) {
+    let Sums { f, tau, r, out } = sums;
+    let (begin, end) = (range.start, range.end);
+    let mid = (begin + 1..end)
+        .find(|&c| contacts[c].1 < contacts[c - 1].1)
+        .unwrap_or(end);
+    if mid == end {
+        add_contacts::<D>(f, tau, r, contacts, &out.force, &out.n_cross_ft, range);
+        return;
+    }
+    for c in merged_runs(begin..mid, mid..end, |a, b| contacts[a].1 < contacts[b].1) {
+        add_contacts::<D>(f, tau, r, contacts, &out.force, &out.n_cross_ft, c..c + 1);
     }
 }
 

@@ -14,17 +14,202 @@
 //! multiply-add is enabled, and Rust never contracts a multiply and an add), so the forces are the
 //! same bits as the one-by-one evaluation on every x86-64 machine, with or without AVX; the tests
 //! below check that on random contacts of every branch (and the SSE2 loop against the AVX one),
-//! and `bench fingerprint` on whole runs. The forces are summed afterwards, in the order of a
-//! single pass, by [`crate::dem::force::evaluate`].
+//! and `bench fingerprint` on whole runs. A flush adds the forces to the grains in the order the
+//! contacts were queued, or keeps them per contact for a held row ([`Queue`]).
 
 use super::contact::ContactParams;
-use super::dim::{Vec2, Vec3, D2, D3};
-use super::force::{PairOut, SteadyBatch, SteadyPair, WallPair};
+use super::dim::{Dim, Vec2, Vec3, D2, D3};
+use super::force::{SteadyBatch, SteadyPair, Sums, WallPair};
 use super::neighbor::PairState;
 
 /// Contacts per batch: enough that the loop's set-up is paid rarely, few enough that the arrays
 /// (2D: 17 of 8 bytes per contact, 8.7 kB; 3D: 29, 14.8 kB) stay in the first-level cache.
 pub const LANES_BATCH: usize = 64;
+const _: () = assert!(LANES_BATCH <= 64, "Queue::evaluated holds one bit per lane");
+
+/// [`Queue::held_from`] when no row is held.
+const NOT_HELD: usize = usize::MAX;
+
+/// What a batch keeps of each queued contact besides the law's inputs: where its history is,
+/// where its force goes, and whether its row is held. A held row's contacts (see
+/// [`crate::dem::force`]'s module doc) have their forces written per contact, for the caller to sum
+/// in another order; the others' are added to the grains' sums in the order they were queued.
+#[derive(Clone, Debug)]
+pub struct Queue {
+    len: usize,
+    /// The first lane of the held row (`NOT_HELD`: none); 0 after a flush while holding.
+    held_from: usize,
+    /// Batches flushed so far: a [`Mark`] names a lane of one batch.
+    flushes: u64,
+    /// The lanes queued as evaluated (bit l: lane l; [`SteadyBatch::push_evaluated`]), whose
+    /// results the flush takes from `sums.out` and the history table.
+    evaluated: u64,
+    /// Each contact's index in its history table (a wall contact's: the grain's slot).
+    k: [u32; LANES_BATCH],
+    /// Its index among the contacts (where a held contact's force goes).
+    c: [u32; LANES_BATCH],
+    /// Its grains' slots (a wall contact: `i` only).
+    i: [u32; LANES_BATCH],
+    j: [u32; LANES_BATCH],
+}
+
+/// A place in a batch: the lane that the next contact queued takes, in the batch then being
+/// filled ([`Queue::mark`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Mark {
+    flushes: u64,
+    lane: usize,
+}
+
+impl Default for Queue {
+    fn default() -> Self {
+        let z = [0; LANES_BATCH];
+        Queue {
+            len: 0,
+            held_from: NOT_HELD,
+            flushes: 0,
+            evaluated: 0,
+            k: z,
+            c: z,
+            i: z,
+            j: z,
+        }
+    }
+}
+
+impl Queue {
+    /// The contacts queued and not yet run.
+    pub fn queued(&self) -> usize {
+        self.len
+    }
+
+    /// Where the next contact queued will be.
+    pub fn mark(&self) -> Mark {
+        Mark {
+            flushes: self.flushes,
+            lane: self.len,
+        }
+    }
+
+    /// Holds the contacts queued from `from` on, and every one queued until [`Queue::release`]:
+    /// their forces go to `sums.out` at their contact index instead of the grains' sums. Panics if
+    /// the batch was flushed since `from` was taken: some of those contacts were summed already.
+    pub fn hold(&mut self, from: Mark) {
+        assert!(
+            from.flushes == self.flushes && from.lane <= self.len,
+            "a hold from a batch already flushed"
+        );
+        self.held_from = self.held_from.min(from.lane);
+    }
+
+    /// Ends a hold. Called with nothing queued (after a flush), so that no contact of the held
+    /// row stays queued unheld.
+    pub fn release(&mut self) {
+        assert!(self.len == 0, "a hold released with contacts queued");
+        self.held_from = NOT_HELD;
+    }
+
+    /// Queues a contact: its lane.
+    #[inline(always)]
+    fn push(&mut self, k: usize, c: usize, i: usize, j: usize) -> usize {
+        let l = self.len;
+        (self.k[l], self.c[l], self.i[l], self.j[l]) = (k as u32, c as u32, i as u32, j as u32);
+        l
+    }
+
+    /// Queues a contact evaluated by the caller, `ids` = (k, c, i, j): its lane.
+    #[inline(always)]
+    fn push_evaluated(&mut self, (k, c, i, j): (usize, usize, usize, usize)) -> usize {
+        let l = self.push(k, c, i, j);
+        self.evaluated |= 1 << l;
+        l
+    }
+
+    /// The lanes queued as evaluated, with their contact and history indices, ascending.
+    #[inline(always)]
+    fn evaluated(&self) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
+        let mut bits = self.evaluated;
+        std::iter::from_fn(move || {
+            if bits == 0 {
+                return None;
+            }
+            let l = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            Some((l, self.c[l] as usize, self.k[l] as usize))
+        })
+    }
+
+    /// Forgets the queued contacts and any hold.
+    fn clear(&mut self) {
+        self.len = 0;
+        self.evaluated = 0;
+        self.held_from = NOT_HELD;
+    }
+
+    /// Puts the results of the batch just run in place (lane `l`'s new history `psi(l)`, force
+    /// `force(l)` and n x F_t `ncf(l)`): each history into `states`; for pairs (`!walls`), the
+    /// unheld lanes' forces added to both grains in lane order, a run of lanes of one grain i
+    /// summed in registers (the same additions in the same order: its partners are later
+    /// slots), the held lanes' written to `sums.out`; for wall contacts, each added to its
+    /// grain. Then empties the batch.
+    #[inline(always)]
+    fn finish<D: Dim>(
+        &mut self,
+        walls: bool,
+        states: &mut [PairState<D>],
+        sums: &mut Sums<D>,
+        psi: impl Fn(usize) -> D::Tangent,
+        force: impl Fn(usize) -> D::Vector,
+        ncf: impl Fn(usize) -> D::AngVector,
+    ) {
+        // At most a batch (which lets the compiler drop the lane arrays' bounds checks).
+        let n = self.len.min(LANES_BATCH);
+        let Sums { f, tau, r, out } = sums;
+        if walls {
+            debug_assert!(self.held_from == NOT_HELD, "held wall contacts");
+            for (l, &k) in self.k[..n].iter().enumerate() {
+                let i = k as usize;
+                states[i].psi = psi(l);
+                f[i] += force(l);
+                tau[i] += ncf(l) * r[i];
+            }
+        } else {
+            let direct = self.held_from.min(n);
+            let (ks, is, js) = (&self.k[..direct], &self.i[..direct], &self.j[..direct]);
+            let mut l = 0;
+            while l < direct {
+                let i = is[l];
+                let iu = i as usize;
+                let (mut fi, mut taui, ri) = (f[iu], tau[iu], r[iu]);
+                while l < direct && is[l] == i {
+                    let j = js[l] as usize;
+                    debug_assert!(j != iu, "contact of grain {iu} with itself");
+                    states[ks[l] as usize].psi = psi(l);
+                    let (fl, cl) = (force(l), ncf(l));
+                    fi += fl;
+                    taui += cl * ri;
+                    f[j] -= fl;
+                    tau[j] += cl * r[j];
+                    l += 1;
+                }
+                f[iu] = fi;
+                tau[iu] = taui;
+            }
+            for l in direct..n {
+                states[self.k[l] as usize].psi = psi(l);
+                let c = self.c[l] as usize;
+                out.force[c] = force(l);
+                out.n_cross_ft[c] = ncf(l);
+            }
+        }
+        self.len = 0;
+        self.evaluated = 0;
+        self.flushes += 1;
+        if self.held_from != NOT_HELD {
+            self.held_from = 0;
+        }
+    }
+}
 
 /// A batch's branch-free loop, which [`run`] compiles once per instruction set.
 trait LaneLoop {
@@ -56,11 +241,8 @@ fn run_avx<B: LaneLoop>(batch: &mut B, p: &ContactParams, dt: f64) {
 /// A batch of queued 2D steady contacts, one array per input and output.
 #[derive(Clone, Debug)]
 pub struct Lanes2d {
-    len: usize,
-    /// The pairs' indices in the neighbour list (their histories) and among the contacts (their
-    /// forces).
-    k: [usize; LANES_BATCH],
-    c: [usize; LANES_BATCH],
+    /// The queued pairs' histories, grains and contact indices.
+    q: Queue,
     /// x_j - x_i [d].
     dx: [f64; LANES_BATCH],
     dy: [f64; LANES_BATCH],
@@ -88,9 +270,7 @@ impl Default for Lanes2d {
     fn default() -> Self {
         let z = [0.0; LANES_BATCH];
         Lanes2d {
-            len: 0,
-            k: [0; LANES_BATCH],
-            c: [0; LANES_BATCH],
+            q: Queue::default(),
             dx: z,
             dy: z,
             dist2: z,
@@ -117,7 +297,7 @@ impl LaneLoop for Lanes2d {
     /// first hands the normal, the slip and F_n on in the spent input arrays.
     #[inline(always)]
     fn run_lanes(&mut self, p: &ContactParams, dt: f64) {
-        let n = self.len;
+        let n = self.q.len;
         let (neg_k_n, eta_n, neg_k_t, k_t, mu) = (-p.k_n, p.eta_n, -p.k_t, p.k_t, p.mu);
         {
             // In: x_j - x_i; out: the unit normal.
@@ -196,11 +376,9 @@ impl SteadyBatch<D2> for Lanes2d {
         dt: f64,
         pair: SteadyPair<D2>,
         states: &mut [PairState<D2>],
-        out: &mut PairOut<D2>,
+        sums: &mut Sums<D2>,
     ) {
-        let l = self.len;
-        self.k[l] = pair.k;
-        self.c[l] = pair.c;
+        let l = self.q.push(pair.k, pair.c, pair.i, pair.j);
         self.dx[l] = pair.d.x;
         self.dy[l] = pair.d.y;
         self.dist2[l] = pair.dist2;
@@ -213,14 +391,38 @@ impl SteadyBatch<D2> for Lanes2d {
         self.wi[l] = pair.wpi;
         self.wj[l] = pair.wpj;
         self.psi[l] = states[pair.k].psi;
-        self.len = l + 1;
-        if self.len == LANES_BATCH {
-            self.flush(p, dt, states, out);
+        self.q.len = l + 1;
+        if self.q.len == LANES_BATCH {
+            self.flush(p, dt, states, sums);
+        }
+    }
+
+    #[inline(always)]
+    fn push_evaluated(
+        &mut self,
+        p: &ContactParams,
+        dt: f64,
+        ids: (usize, usize, usize, usize),
+        states: &mut [PairState<D2>],
+        sums: &mut Sums<D2>,
+    ) {
+        self.q.push_evaluated(ids);
+        self.q.len += 1;
+        if self.q.len == LANES_BATCH {
+            self.flush(p, dt, states, sums);
         }
     }
 
     fn clear(&mut self) {
-        self.len = 0;
+        self.q.clear();
+    }
+
+    fn queue(&self) -> &Queue {
+        &self.q
+    }
+
+    fn queue_mut(&mut self) -> &mut Queue {
+        &mut self.q
     }
 
     // Always inlined, so that the caller's instruction set applies (the step is compiled for
@@ -231,20 +433,28 @@ impl SteadyBatch<D2> for Lanes2d {
         p: &ContactParams,
         dt: f64,
         states: &mut [PairState<D2>],
-        out: &mut PairOut<D2>,
+        sums: &mut Sums<D2>,
     ) {
-        let n = self.len;
+        let n = self.q.len;
         if n == 0 {
             return;
         }
         run(self, p, dt);
-        for l in 0..n {
-            let (k, c) = (self.k[l], self.c[l]);
-            states[k].psi = self.psi[l];
-            out.force[c] = Vec2::new(self.fx[l], self.fy[l]);
-            out.n_cross_ft[c] = self.ncf[l];
+        // The lanes queued as evaluated ran on stale inputs: their results are the caller's.
+        for (l, c, k) in self.q.evaluated() {
+            (self.fx[l], self.fy[l]) = (sums.out.force[c].x, sums.out.force[c].y);
+            self.ncf[l] = sums.out.n_cross_ft[c];
+            self.psi[l] = states[k].psi;
         }
-        self.len = 0;
+        let (psi, fx, fy, ncf) = (&self.psi, &self.fx, &self.fy, &self.ncf);
+        self.q.finish::<D2>(
+            false,
+            states,
+            sums,
+            |l| psi[l],
+            |l| Vec2::new(fx[l], fy[l]),
+            |l| ncf[l],
+        );
     }
 }
 
@@ -254,14 +464,12 @@ impl SteadyBatch<D2> for Lanes2d {
 /// as is one wall's before the next's (see [`SteadyBatch::push_wall`]).
 #[derive(Clone, Debug)]
 pub struct Lanes3d {
-    len: usize,
+    /// The queued contacts' histories, grains and contact indices.
+    q: Queue,
     /// Whether the queued contacts are wall contacts ([`SteadyBatch::push_wall`]): then `d` holds
     /// the unit normal, `dist2` the overlap [d], `vi` the slip velocity and `wi` the spin sum,
     /// and the other inputs are unused.
     walls: bool,
-    /// The pairs' indices in the neighbour list and among the contacts.
-    k: [usize; LANES_BATCH],
-    c: [usize; LANES_BATCH],
     /// x_j - x_i [d] and its square length [d^2].
     d: [[f64; LANES_BATCH]; 3],
     dist2: [f64; LANES_BATCH],
@@ -285,10 +493,8 @@ impl Default for Lanes3d {
         let z = [0.0; LANES_BATCH];
         let z3 = [z; 3];
         Lanes3d {
-            len: 0,
+            q: Queue::default(),
             walls: false,
-            k: [0; LANES_BATCH],
-            c: [0; LANES_BATCH],
             d: z3,
             dist2: z,
             ri: z,
@@ -373,7 +579,7 @@ impl LaneLoop for Lanes3d {
     /// contacts enter the first loop with their normal, overlap and slip given.
     #[inline(always)]
     fn run_lanes(&mut self, p: &ContactParams, dt: f64) {
-        let n = self.len;
+        let n = self.q.len;
         let (neg_k_n, eta_n, neg_k_t, k_t, mu, eta_t) =
             (-p.k_n, p.eta_n, -p.k_t, p.k_t, p.mu, p.eta_t);
         // 1: the normal, the slip, F_n and Psi transported up to its rescale.
@@ -546,22 +752,18 @@ impl LaneLoop for Lanes3d {
 }
 
 impl Lanes3d {
-    /// Starts queueing a contact of the kind `walls` whose history is at `k` and force goes to
-    /// `c`: its lane.
+    /// Starts queueing a contact of the kind `walls` (see [`Queue`] for the indices): its lane.
     #[inline(always)]
-    fn lane(&mut self, walls: bool, k: usize, c: usize) -> usize {
+    fn lane(&mut self, walls: bool, k: usize, c: usize, i: usize, j: usize) -> usize {
         if self.walls != walls {
             // The other kind's histories are another table than the caller's `states`.
             assert!(
-                self.len == 0,
+                self.q.len == 0,
                 "a batch takes one kind of contact at a time: flush it before the other"
             );
             self.walls = walls;
         }
-        let l = self.len;
-        self.k[l] = k;
-        self.c[l] = c;
-        l
+        self.q.push(k, c, i, j)
     }
 
     /// Ends queueing the lane [`Lanes3d::lane`] gave: runs the batch once it is full.
@@ -571,11 +773,11 @@ impl Lanes3d {
         p: &ContactParams,
         dt: f64,
         states: &mut [PairState<D3>],
-        out: &mut PairOut<D3>,
+        sums: &mut Sums<D3>,
     ) {
-        self.len += 1;
-        if self.len == LANES_BATCH {
-            self.flush(p, dt, states, out);
+        self.q.len += 1;
+        if self.q.len == LANES_BATCH {
+            self.flush(p, dt, states, sums);
         }
     }
 }
@@ -594,9 +796,9 @@ impl SteadyBatch<D3> for Lanes3d {
         dt: f64,
         pair: SteadyPair<D3>,
         states: &mut [PairState<D3>],
-        out: &mut PairOut<D3>,
+        sums: &mut Sums<D3>,
     ) {
-        let l = self.lane(false, pair.k, pair.c);
+        let l = self.lane(false, pair.k, pair.c, pair.i, pair.j);
         put3(&mut self.d, l, pair.d);
         put3(&mut self.vi, l, pair.vpi);
         put3(&mut self.vj, l, pair.vpj);
@@ -606,7 +808,7 @@ impl SteadyBatch<D3> for Lanes3d {
         self.dist2[l] = pair.dist2;
         self.ri[l] = pair.ri;
         self.rj[l] = pair.rj;
-        self.queued(p, dt, states, out);
+        self.queued(p, dt, states, sums);
     }
 
     #[inline(always)]
@@ -616,19 +818,41 @@ impl SteadyBatch<D3> for Lanes3d {
         dt: f64,
         wall: WallPair<D3>,
         states: &mut [PairState<D3>],
-        out: &mut PairOut<D3>,
+        sums: &mut Sums<D3>,
     ) {
-        let l = self.lane(true, wall.k, wall.c);
+        let l = self.lane(true, wall.k, 0, wall.k, 0);
         put3(&mut self.d, l, wall.n);
         put3(&mut self.vi, l, wall.v_rel);
         put3(&mut self.wi, l, wall.spin);
         put3(&mut self.psi, l, states[wall.k].psi);
         self.dist2[l] = wall.overlap;
-        self.queued(p, dt, states, out);
+        self.queued(p, dt, states, sums);
+    }
+
+    #[inline(always)]
+    fn push_evaluated(
+        &mut self,
+        p: &ContactParams,
+        dt: f64,
+        (k, c, i, j): (usize, usize, usize, usize),
+        states: &mut [PairState<D3>],
+        sums: &mut Sums<D3>,
+    ) {
+        self.lane(false, k, c, i, j);
+        self.q.evaluated |= 1 << self.q.len;
+        self.queued(p, dt, states, sums);
     }
 
     fn clear(&mut self) {
-        self.len = 0;
+        self.q.clear();
+    }
+
+    fn queue(&self) -> &Queue {
+        &self.q
+    }
+
+    fn queue_mut(&mut self) -> &mut Queue {
+        &mut self.q
     }
 
     // Always inlined, so that the caller's instruction set applies (the step is compiled for
@@ -639,21 +863,29 @@ impl SteadyBatch<D3> for Lanes3d {
         p: &ContactParams,
         dt: f64,
         states: &mut [PairState<D3>],
-        out: &mut PairOut<D3>,
+        sums: &mut Sums<D3>,
     ) {
-        let n = self.len;
+        let n = self.q.len;
         if n == 0 {
             return;
         }
         run(self, p, dt);
-        let get = |a: &[[f64; LANES_BATCH]; 3], l: usize| Vec3::new(a[0][l], a[1][l], a[2][l]);
-        for l in 0..n {
-            let (k, c) = (self.k[l], self.c[l]);
-            states[k].psi = get(&self.psi, l);
-            out.force[c] = get(&self.f, l);
-            out.n_cross_ft[c] = get(&self.ncf, l);
+        // The lanes queued as evaluated ran on stale inputs: their results are the caller's.
+        for (l, c, k) in self.q.evaluated() {
+            put3(&mut self.f, l, sums.out.force[c]);
+            put3(&mut self.ncf, l, sums.out.n_cross_ft[c]);
+            put3(&mut self.psi, l, states[k].psi);
         }
-        self.len = 0;
+        let get = |a: &[[f64; LANES_BATCH]; 3], l: usize| Vec3::new(a[0][l], a[1][l], a[2][l]);
+        let (psi, f, ncf) = (&self.psi, &self.f, &self.ncf);
+        self.q.finish::<D3>(
+            self.walls,
+            states,
+            sums,
+            |l| get(psi, l),
+            |l| get(f, l),
+            |l| get(ncf, l),
+        );
     }
 }
 
@@ -661,7 +893,7 @@ impl SteadyBatch<D3> for Lanes3d {
 mod tests {
     use super::*;
     use crate::dem::contact::normal_force;
-    use crate::dem::force::{steady_contact, steady_wall_contact};
+    use crate::dem::force::{steady_contact, steady_wall_contact, PairOut, SteadyOut};
     use crate::dem::{Dim, Linear};
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -706,41 +938,107 @@ mod tests {
             .zip(&mut want_states)
             .map(|((pair, _), s)| steady_contact(p, dt, pair, s))
             .collect();
+        let text = |v: &dyn std::fmt::Debug| format!("{v:?}");
+        let n = pairs.len();
+        let zeros = || PairOut::<D> {
+            force: vec![D::Vector::zero(); n],
+            n_cross_ft: vec![D::AngVector::zero(); n],
+        };
+        let sums_zero = || {
+            (
+                vec![D::Vector::zero(); GRAINS],
+                vec![D::AngVector::zero(); GRAINS],
+            )
+        };
+        let r = lever_arms();
+        // 1: every pair queued, its force summed in push order. Outputs go to `pair.c`, histories
+        // to `pair.k`, grains to `pair.i`, `pair.j`: the generators make them differ.
         let mut states: Vec<_> = pairs.iter().map(|&(_, psi)| state(psi)).collect();
-        // Outputs go to `pair.c`, histories to `pair.k`: the generators make them differ.
-        let mut out = PairOut::<D> {
-            force: vec![D::Vector::zero(); pairs.len()],
-            n_cross_ft: vec![D::AngVector::zero(); pairs.len()],
+        let mut out = zeros();
+        let (mut f, mut tau) = sums_zero();
+        let mut sums = Sums {
+            f: &mut f,
+            tau: &mut tau,
+            r: &r,
+            out: &mut out,
         };
         let mut batch = B::default();
         for &(pair, _) in pairs {
-            batch.push(p, dt, pair, &mut states, &mut out);
+            batch.push(p, dt, pair, &mut states, &mut sums);
         }
-        batch.flush(p, dt, &mut states, &mut out);
-        let text = |v: &dyn std::fmt::Debug| format!("{v:?}");
+        batch.flush(p, dt, &mut states, &mut sums);
+        let what = format!("{n} pairs (dt {dt})");
+        let (want_f, want_tau) = summed(pairs, &want, &r);
+        assert_eq!(text(&f), text(&want_f), "forces, {what}");
+        assert_eq!(text(&tau), text(&want_tau), "torques, {what}");
         for (k, (pair, _)) in pairs.iter().enumerate() {
             assert_eq!(pair.k, k, "histories are indexed by the pair's place");
-            let c = pair.c;
-            let what = format!("pair {k} of {} (dt {dt})", pairs.len());
-            assert_eq!(text(&out.force[c]), text(&want[k].force), "force, {what}");
-            assert_eq!(
-                text(&out.n_cross_ft[c]),
-                text(&want[k].n_cross_ft),
-                "n x F_t, {what}"
-            );
+            let what = format!("pair {k} of {n} (dt {dt})");
             assert_eq!(
                 text(&states[k].psi),
                 text(&want_states[k].psi),
                 "psi, {what}"
             );
         }
+        // 2: within one batch, a pair queued as evaluated (its force and history given) and the
+        // pairs from lane m/2 on held: those written to `out`, the others summed.
+        let m = n.min(LANES_BATCH);
+        let (held, evaluated) = (m / 2, m / 3);
+        let mut states: Vec<_> = pairs.iter().map(|&(_, psi)| state(psi)).collect();
+        states[evaluated] = want_states[evaluated];
+        let mut out = zeros();
+        let c = pairs[evaluated].0.c;
+        (out.force[c], out.n_cross_ft[c]) = (want[evaluated].force, want[evaluated].n_cross_ft);
+        let (mut f, mut tau) = sums_zero();
+        let mut sums = Sums {
+            f: &mut f,
+            tau: &mut tau,
+            r: &r,
+            out: &mut out,
+        };
+        let mut batch = B::default();
+        for (k, &(pair, _)) in pairs[..m].iter().enumerate() {
+            if k == held {
+                let from = batch.queue().mark();
+                batch.queue_mut().hold(from);
+            }
+            if k == evaluated {
+                let ids = (pair.k, pair.c, pair.i, pair.j);
+                batch.push_evaluated(p, dt, ids, &mut states, &mut sums);
+            } else {
+                batch.push(p, dt, pair, &mut states, &mut sums);
+            }
+        }
+        batch.flush(p, dt, &mut states, &mut sums);
+        batch.queue_mut().release();
+        let what = format!("{m} pairs held from {held}, {evaluated} evaluated (dt {dt})");
+        let (want_f, want_tau) = summed(&pairs[..held], &want[..held], &r);
+        assert_eq!(text(&f), text(&want_f), "forces, {what}");
+        assert_eq!(text(&tau), text(&want_tau), "torques, {what}");
+        for (k, (pair, _)) in pairs[..m].iter().enumerate() {
+            let what = format!("pair {k} of {what}");
+            if k >= held {
+                assert_eq!(text(&out.force[pair.c]), text(&want[k].force), "{what}");
+                let ncf = &out.n_cross_ft[pair.c];
+                assert_eq!(text(ncf), text(&want[k].n_cross_ft), "{what}");
+            }
+            let psi = &states[k].psi;
+            assert_eq!(text(psi), text(&want_states[k].psi), "psi, {what}");
+        }
         // The loop as compiled for SSE2 against the run-time choice (AVX where the CPU has it;
         // on a CPU without AVX both are the SSE2 loop and this part cannot fail): one batch, not
         // flushed, run both ways.
         let mut states: Vec<_> = pairs.iter().map(|&(_, psi)| state(psi)).collect();
+        let (mut f, mut tau) = sums_zero();
+        let mut sums = Sums {
+            f: &mut f,
+            tau: &mut tau,
+            r: &r,
+            out: &mut out,
+        };
         let mut sse2 = B::default();
         for &(pair, _) in pairs.iter().take(LANES_BATCH - 1) {
-            sse2.push(p, dt, pair, &mut states, &mut out);
+            sse2.push(p, dt, pair, &mut states, &mut sums);
         }
         let mut chosen = sse2.clone();
         sse2.run_sse2(p, dt);
@@ -750,6 +1048,40 @@ mod tests {
             chosen.outputs(),
             "SSE2 and AVX lanes differ"
         );
+    }
+
+    /// Grains in the tests' force sums: rows of three pairs (`grains_of`), partners from 512 on.
+    const GRAINS: usize = 1024;
+
+    /// The grains (i, j) the tests give the pair queued `k`-th: rows of three pairs, so that a
+    /// batch sums runs of one grain i, and partners that are later slots, all different.
+    fn grains_of(k: usize) -> (usize, usize) {
+        (k / 3, 512 + k)
+    }
+
+    /// The tests' lever arms, one per grain, all different.
+    fn lever_arms() -> Vec<f64> {
+        (0..GRAINS).map(|g| 0.4 + 1e-4 * g as f64).collect()
+    }
+
+    /// The force sums a single pass over `pairs` in order makes from their forces `want`: for
+    /// each pair F on i, -F on j, n x F_t times r_i and r_j, from zero (the order and operations
+    /// of [`crate::dem::force::evaluate`]'s sums).
+    fn summed<D: Dim>(
+        pairs: &[(SteadyPair<D>, D::Tangent)],
+        want: &[SteadyOut<D>],
+        r: &[f64],
+    ) -> (Vec<D::Vector>, Vec<D::AngVector>) {
+        let mut f = vec![D::Vector::zero(); GRAINS];
+        let mut tau = vec![D::AngVector::zero(); GRAINS];
+        for ((pair, _), o) in pairs.iter().zip(want) {
+            let (i, j) = (pair.i, pair.j);
+            f[i] += o.force;
+            tau[i] += o.n_cross_ft * r[i];
+            f[j] -= o.force;
+            tau[j] += o.n_cross_ft * r[j];
+        }
+        (f, tau)
     }
 
     /// The two compilations of a batch's loop, for the test above.
@@ -797,9 +1129,12 @@ mod tests {
                 // meet -0.0 + -0.0 (the `0.0 +` of `Linear::dot` decides their sign).
                 let scale = zero_one_in_eight(&mut rng);
                 let mut v = |s: f64| pick(&mut rng, s) * scale * sign(&mut rng);
+                let (i, j) = grains_of(k);
                 let pair = SteadyPair::<D2> {
                     k,
                     c: total - 1 - k,
+                    i,
+                    j,
                     d,
                     dist2: d.norm2(),
                     ri,
@@ -973,7 +1308,8 @@ mod tests {
         }
     }
 
-    /// A random steady 3D pair (history at `k`, force at `c`) and its Psi: overlaps up to 3%,
+    /// A random steady 3D pair (history at `k`, force at `c`, grains [`grains_of`] `k`) and its
+    /// Psi: overlaps up to 3%,
     /// one in six on the z axis with Psi along the normal (the transport's projection zero), one
     /// in eight with every velocity and spin a signed zero (see the 2D test).
     fn random_pair_3d(rng: &mut ChaCha8Rng, k: usize, c: usize) -> (SteadyPair<D3>, Vec3) {
@@ -983,9 +1319,12 @@ mod tests {
         let (d, psi) = random_normal_and_psi(rng, dist);
         let scale = zero_one_in_eight(rng);
         let mut v = |s: f64| vec3(rng, s) * (scale * sign(rng));
+        let (i, j) = grains_of(k);
         let pair = SteadyPair::<D3> {
             k,
             c,
+            i,
+            j,
             d,
             dist2: d.norm2(),
             ri,
@@ -998,15 +1337,14 @@ mod tests {
         (pair, psi)
     }
 
-    /// A random steady wall contact (history at `k`, force at `c`) and its Psi, drawn as
+    /// A random steady wall contact (grain and history at `k`) and its Psi, drawn as
     /// [`random_pair_3d`] draws pairs: one in six with the table's normal, -e_z, and Psi along it.
-    fn random_wall_3d(rng: &mut ChaCha8Rng, k: usize, c: usize) -> (WallPair<D3>, Vec3) {
+    fn random_wall_3d(rng: &mut ChaCha8Rng, k: usize) -> (WallPair<D3>, Vec3) {
         let (n, psi) = random_normal_and_psi(rng, -1.0);
         let scale = zero_one_in_eight(rng);
         let overlap = rng.random_range(0.4..0.6) * rng.random_range(1e-6..0.06);
         let wall = WallPair::<D3> {
             k,
-            c,
             n,
             overlap,
             v_rel: vec3(rng, 3.0) * (scale * sign(rng)),
@@ -1035,42 +1373,60 @@ mod tests {
         for (case, total) in TOTALS.into_iter().enumerate() {
             let dt = if case == 3 { 0.0 } else { 1.8e-4 };
             let pairs: Vec<_> = (0..total).map(|k| random_pair_3d(&mut rng, k, k)).collect();
-            // Wall forces after the pairs' in the outputs, histories in their own table.
-            let walls: Vec<_> = (0..total)
-                .map(|k| random_wall_3d(&mut rng, k, total + k))
-                .collect();
+            // Wall contacts of grains 0.., histories in their own table; their forces summed
+            // apart from the pairs'.
+            let walls: Vec<_> = (0..total).map(|k| random_wall_3d(&mut rng, k)).collect();
             let mut pair_states: Vec<_> = pairs.iter().map(|&(_, psi)| state(psi)).collect();
             let mut wall_states: Vec<_> = walls.iter().map(|&(_, psi)| state(psi)).collect();
+            let r = lever_arms();
             let mut out = PairOut::<D3> {
-                force: vec![Vec3::zero(); 2 * total],
-                n_cross_ft: vec![Vec3::zero(); 2 * total],
+                force: vec![Vec3::zero(); total],
+                n_cross_ft: vec![Vec3::zero(); total],
+            };
+            let (mut pair_f, mut pair_tau) =
+                (vec![Vec3::zero(); GRAINS], vec![Vec3::zero(); GRAINS]);
+            let (mut wall_f, mut wall_tau) =
+                (vec![Vec3::zero(); GRAINS], vec![Vec3::zero(); GRAINS]);
+            let mut pair_sums = Sums {
+                f: &mut pair_f,
+                tau: &mut pair_tau,
+                r: &r,
+                out: &mut out,
             };
             let mut batch = Lanes3d::default();
             let half = total / 2;
             for &(pair, _) in &pairs[..half] {
-                batch.push(&p, dt, pair, &mut pair_states, &mut out);
+                batch.push(&p, dt, pair, &mut pair_states, &mut pair_sums);
             }
-            batch.flush(&p, dt, &mut pair_states, &mut out);
+            batch.flush(&p, dt, &mut pair_states, &mut pair_sums);
+            let mut wall_out = PairOut::<D3>::default();
+            let mut wall_sums = Sums {
+                f: &mut wall_f,
+                tau: &mut wall_tau,
+                r: &r,
+                out: &mut wall_out,
+            };
             for &(wall, _) in &walls {
-                batch.push_wall(&p, dt, wall, &mut wall_states, &mut out);
+                batch.push_wall(&p, dt, wall, &mut wall_states, &mut wall_sums);
             }
-            batch.flush(&p, dt, &mut wall_states, &mut out);
+            batch.flush(&p, dt, &mut wall_states, &mut wall_sums);
             for &(pair, _) in &pairs[half..] {
-                batch.push(&p, dt, pair, &mut pair_states, &mut out);
+                batch.push(&p, dt, pair, &mut pair_states, &mut pair_sums);
             }
-            batch.flush(&p, dt, &mut pair_states, &mut out);
+            batch.flush(&p, dt, &mut pair_states, &mut pair_sums);
+            let mut want_pairs = Vec::new();
             for (k, &(pair, psi)) in pairs.iter().enumerate() {
                 let mut s = state(psi);
-                let want = steady_contact(&p, dt, &pair, &mut s);
+                want_pairs.push(steady_contact(&p, dt, &pair, &mut s));
                 let what = format!("pair {k} of {total} (dt {dt})");
-                assert_eq!(text(&out.force[pair.c]), text(&want.force), "force, {what}");
-                assert_eq!(
-                    text(&out.n_cross_ft[pair.c]),
-                    text(&want.n_cross_ft),
-                    "n x F_t, {what}"
-                );
                 assert_eq!(text(&pair_states[k].psi), text(&s.psi), "psi, {what}");
             }
+            let (want_f, want_tau) = summed(&pairs, &want_pairs, &r);
+            let what = format!("{total} pairs around {total} wall contacts (dt {dt})");
+            assert_eq!(text(&pair_f), text(&want_f), "forces, {what}");
+            assert_eq!(text(&pair_tau), text(&want_tau), "torques, {what}");
+            let (mut want_f, mut want_tau) =
+                (vec![Vec3::zero(); GRAINS], vec![Vec3::zero(); GRAINS]);
             for (k, &(wall, psi)) in walls.iter().enumerate() {
                 let v_n = wall.v_rel.dot(wall.n);
                 let kin = Kinematics3d {
@@ -1081,20 +1437,26 @@ mod tests {
                 reached[branch_3d(&p, dt, &kin, psi)] += 1;
                 let mut s = state(psi);
                 let want = steady_wall_contact(&p, dt, &wall, &mut s);
+                want_f[k] += want.force;
+                want_tau[k] += want.n_cross_ft * r[k];
                 let what = format!("wall contact {k} of {total} (dt {dt})");
-                assert_eq!(text(&out.force[wall.c]), text(&want.force), "force, {what}");
-                assert_eq!(
-                    text(&out.n_cross_ft[wall.c]),
-                    text(&want.n_cross_ft),
-                    "n x F_t, {what}"
-                );
                 assert_eq!(text(&wall_states[k].psi), text(&s.psi), "psi, {what}");
             }
+            let what = format!("{total} wall contacts (dt {dt})");
+            assert_eq!(text(&wall_f), text(&want_f), "forces, {what}");
+            assert_eq!(text(&wall_tau), text(&want_tau), "torques, {what}");
             // SSE2 against the run-time choice, on one unflushed batch of wall contacts.
             let mut wall_states: Vec<_> = walls.iter().map(|&(_, psi)| state(psi)).collect();
             let mut sse2 = Lanes3d::default();
+            let (mut f, mut tau) = (vec![Vec3::zero(); GRAINS], vec![Vec3::zero(); GRAINS]);
+            let mut sums = Sums {
+                f: &mut f,
+                tau: &mut tau,
+                r: &r,
+                out: &mut wall_out,
+            };
             for &(wall, _) in walls.iter().take(LANES_BATCH - 1) {
-                sse2.push_wall(&p, dt, wall, &mut wall_states, &mut out);
+                sse2.push_wall(&p, dt, wall, &mut wall_states, &mut sums);
             }
             let mut chosen = sse2.clone();
             sse2.run_sse2(&p, dt);
