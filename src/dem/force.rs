@@ -50,8 +50,9 @@ pub struct Work<D: Dim> {
     /// Slots that received an onset correction this step.
     pub onset: Vec<u32>,
 
-    /// The grains (i, j) of every pair in contact this step, in list order (the first ones: the
-    /// array is kept as long as the list, so that the pair pass stores without growing it).
+    /// The grains (i, j) of the pairs in contact this step, by their index among the contacts,
+    /// written for the contacts of held rows only (the array is kept as long as the list, so that
+    /// the pair pass stores without growing it).
     contacts: Vec<(u32, u32)>,
     /// This step's new contacts' onset corrections, in list order; added to `dj`, `dl` in partner
     /// slot order after the pair pass.
@@ -596,8 +597,11 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
                 sleep_touch(touches_awake, wake, flag_i, flag_j, i, j, was_touching);
             }
             let c = used;
-            contacts[c] = (i as u32, j as u32);
             used += 1;
+            if held {
+                // Summed from `contacts` at the row's end (the others are summed by the batch).
+                contacts[c] = (i as u32, j as u32);
+            }
             let pair = SteadyPair {
                 k,
                 c,
@@ -621,6 +625,10 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
                 if may_turn_late && k >= mid && !held {
                     steady.queue_mut().hold(row_mark);
                     held = true;
+                    for (c, i, j) in steady.queue().lanes_from(row_mark) {
+                        contacts[c] = (i, j);
+                    }
+                    contacts[c] = (i as u32, j as u32);
                 }
                 nc[i] += 1;
                 nc[j] += 1;

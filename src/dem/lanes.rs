@@ -117,6 +117,16 @@ impl Queue {
         l
     }
 
+    /// The contact index and grains (c, i, j) of every lane queued from `from` on (a mark of the
+    /// batch being filled, as [`Queue::hold`] takes).
+    pub fn lanes_from(&self, from: Mark) -> impl Iterator<Item = (usize, u32, u32)> + '_ {
+        assert!(
+            from.flushes == self.flushes && from.lane <= self.len,
+            "a mark of a batch already flushed"
+        );
+        (from.lane..self.len).map(|l| (self.c[l] as usize, self.i[l], self.j[l]))
+    }
+
     /// Queues a contact evaluated by the caller, `ids` = (k, c, i, j): its lane.
     #[inline(always)]
     fn push_evaluated(&mut self, (k, c, i, j): (usize, usize, usize, usize)) -> usize {
