@@ -27,6 +27,11 @@ use super::neighbor::PairState;
 pub const LANES_BATCH: usize = 64;
 const _: () = assert!(LANES_BATCH <= 64, "Queue::evaluated holds one bit per lane");
 
+/// The lanes of the widest packed loop (AVX: four binary64), which a batch's loops run in
+/// groups of ([`Queue::lanes_run`]).
+const LANE_GROUP: usize = 4;
+const _: () = assert!(LANES_BATCH.is_multiple_of(LANE_GROUP));
+
 /// [`Queue::held_from`] when no row is held.
 const NOT_HELD: usize = usize::MAX;
 
@@ -107,6 +112,16 @@ impl Queue {
     pub fn release(&mut self) {
         assert!(self.len == 0, "a hold released with contacts queued");
         self.held_from = NOT_HELD;
+    }
+
+    /// How many lanes a batch's loops run: the queued ones, rounded up to a multiple of
+    /// [`LANE_GROUP`] (at most a batch). The lanes are independent, so the ones past the queued
+    /// compute whatever their arrays hold and nothing reads them; a batch of a length the packed
+    /// loop does not divide would run its last lanes one at a time, at four times a packed
+    /// lane's cost (the pass flushes at row ends, so most batches are a little short of full).
+    #[inline(always)]
+    fn lanes_run(&self) -> usize {
+        self.len.next_multiple_of(LANE_GROUP).min(LANES_BATCH)
     }
 
     /// Queues a contact: its lane.
@@ -307,7 +322,7 @@ impl LaneLoop for Lanes2d {
     /// first hands the normal, the slip and F_n on in the spent input arrays.
     #[inline(always)]
     fn run_lanes(&mut self, p: &ContactParams, dt: f64) {
-        let n = self.q.len;
+        let n = self.q.lanes_run();
         let (neg_k_n, eta_n, neg_k_t, k_t, mu) = (-p.k_n, p.eta_n, -p.k_t, p.k_t, p.mu);
         {
             // In: x_j - x_i; out: the unit normal.
@@ -589,7 +604,7 @@ impl LaneLoop for Lanes3d {
     /// contacts enter the first loop with their normal, overlap and slip given.
     #[inline(always)]
     fn run_lanes(&mut self, p: &ContactParams, dt: f64) {
-        let n = self.q.len;
+        let n = self.q.lanes_run();
         let (neg_k_n, eta_n, neg_k_t, k_t, mu, eta_t) =
             (-p.k_n, p.eta_n, -p.k_t, p.k_t, p.mu, p.eta_t);
         // 1: the normal, the slip, F_n and Psi transported up to its rescale.
