@@ -118,7 +118,8 @@ impl Queue {
     /// [`LANE_GROUP`] (at most a batch). The lanes are independent, so the ones past the queued
     /// compute whatever their arrays hold and nothing reads them; a batch of a length the packed
     /// loop does not divide would run its last lanes one at a time, at four times a packed
-    /// lane's cost (the pass flushes at row ends, so most batches are a little short of full).
+    /// lane's cost (the 3D pass flushes before a row with a second run that does not fit and at
+    /// a held row's end, so most 3D batches are a little short of full).
     #[inline(always)]
     fn lanes_run(&self) -> usize {
         self.len.next_multiple_of(LANE_GROUP).min(LANES_BATCH)
@@ -945,9 +946,10 @@ mod tests {
     }
 
     /// Evaluates `pairs` (each with its Psi) through the batch `B` and one by one through
-    /// [`steady_contact`], and checks forces, n x F_t and the new Psi are the same bits (the
-    /// `Debug` text of an f64 is its shortest round-trip form: equal text, equal bits, -0.0 told
-    /// from 0.0).
+    /// [`steady_contact`], and checks that the grains' force and torque sums (a single pass over
+    /// the pairs in push order), a held pair's force and n x F_t, and the new Psi are the same
+    /// bits (the `Debug` text of an f64 is its shortest round-trip form: equal text, equal bits,
+    /// -0.0 told from 0.0).
     fn check_batch<D: Dim, B: SteadyBatch<D> + Lanes>(
         p: &ContactParams,
         dt: f64,
@@ -1005,15 +1007,21 @@ mod tests {
                 "psi, {what}"
             );
         }
-        // 2: within one batch, a pair queued as evaluated (its force and history given) and the
-        // pairs from lane m/2 on held: those written to `out`, the others summed.
+        // 2: two pairs queued as evaluated (their forces and histories given: one in the first
+        // batch, and the last pair, at lane 63 of a second batch for 128 pairs), and a hold from
+        // lane m/4, taken when pair m/2 is reached (as a row turning late holds from its start):
+        // the pairs from m/4 on written to `out` (over a flush for more than a batch of pairs),
+        // the others summed.
         let m = n.min(LANES_BATCH);
-        let (held, evaluated) = (m / 2, m / 3);
+        let (from_lane, switch) = (m / 4, m / 2);
+        let evaluated = [m / 3, n - 1];
         let mut states: Vec<_> = pairs.iter().map(|&(_, psi)| state(psi)).collect();
-        states[evaluated] = want_states[evaluated];
         let mut out = zeros();
-        let c = pairs[evaluated].0.c;
-        (out.force[c], out.n_cross_ft[c]) = (want[evaluated].force, want[evaluated].n_cross_ft);
+        for e in evaluated {
+            states[e] = want_states[e];
+            let c = pairs[e].0.c;
+            (out.force[c], out.n_cross_ft[c]) = (want[e].force, want[e].n_cross_ft);
+        }
         let (mut f, mut tau) = sums_zero();
         let mut sums = Sums {
             f: &mut f,
@@ -1022,12 +1030,22 @@ mod tests {
             out: &mut out,
         };
         let mut batch = B::default();
-        for (k, &(pair, _)) in pairs[..m].iter().enumerate() {
-            if k == held {
-                let from = batch.queue().mark();
+        let mut mark = None;
+        for (k, &(pair, _)) in pairs.iter().enumerate() {
+            if k == from_lane {
+                mark = Some(batch.queue().mark());
+            }
+            if k == switch {
+                let from = mark.expect("marked before");
+                let queued: Vec<_> = batch.queue().lanes_from(from).collect();
+                let want_queued: Vec<_> = pairs[from_lane..k]
+                    .iter()
+                    .map(|(q, _)| (q.c, q.i as u32, q.j as u32))
+                    .collect();
+                assert_eq!(queued, want_queued, "lanes from the mark");
                 batch.queue_mut().hold(from);
             }
-            if k == evaluated {
+            if evaluated.contains(&k) {
                 let ids = (pair.k, pair.c, pair.i, pair.j);
                 batch.push_evaluated(p, dt, ids, &mut states, &mut sums);
             } else {
@@ -1036,13 +1054,13 @@ mod tests {
         }
         batch.flush(p, dt, &mut states, &mut sums);
         batch.queue_mut().release();
-        let what = format!("{m} pairs held from {held}, {evaluated} evaluated (dt {dt})");
-        let (want_f, want_tau) = summed(&pairs[..held], &want[..held], &r);
+        let what = format!("{n} pairs held from {from_lane}, {evaluated:?} evaluated (dt {dt})");
+        let (want_f, want_tau) = summed(&pairs[..from_lane], &want[..from_lane], &r);
         assert_eq!(text(&f), text(&want_f), "forces, {what}");
         assert_eq!(text(&tau), text(&want_tau), "torques, {what}");
-        for (k, (pair, _)) in pairs[..m].iter().enumerate() {
+        for (k, (pair, _)) in pairs.iter().enumerate() {
             let what = format!("pair {k} of {what}");
-            if k >= held {
+            if k >= from_lane {
                 assert_eq!(text(&out.force[pair.c]), text(&want[k].force), "{what}");
                 let ncf = &out.n_cross_ft[pair.c];
                 assert_eq!(text(ncf), text(&want[k].n_cross_ft), "{what}");
@@ -1333,10 +1351,10 @@ mod tests {
         }
     }
 
-    /// A random steady 3D pair (history at `k`, force at `c`, grains [`grains_of`] `k`) and its
-    /// Psi: overlaps up to 3%,
-    /// one in six on the z axis with Psi along the normal (the transport's projection zero), one
-    /// in eight with every velocity and spin a signed zero (see the 2D test).
+    /// A random steady 3D pair (history at `k`, contact index `c`, where its force goes if held,
+    /// grains [`grains_of`] `k`) and its Psi: overlaps up to 3%, one in six on the z axis with Psi
+    /// along the normal (the transport's projection zero), one in eight with every velocity and
+    /// spin a signed zero (see the 2D test).
     fn random_pair_3d(rng: &mut ChaCha8Rng, k: usize, c: usize) -> (SteadyPair<D3>, Vec3) {
         let ri = rng.random_range(0.4..0.6);
         let rj = rng.random_range(0.4..0.6);
