@@ -100,11 +100,17 @@ impl Queue {
     /// their forces go to `sums.out` at their contact index instead of the grains' sums. Panics if
     /// the batch was flushed since `from` was taken: some of those contacts were summed already.
     pub fn hold(&mut self, from: Mark) {
+        self.lane_of(from);
+        self.held_from = self.held_from.min(from.lane);
+    }
+
+    /// The lane `from` names. Panics if the batch was flushed since `from` was taken.
+    fn lane_of(&self, from: Mark) -> usize {
         assert!(
             from.flushes == self.flushes && from.lane <= self.len,
-            "a hold from a batch already flushed"
+            "a mark of a batch already flushed"
         );
-        self.held_from = self.held_from.min(from.lane);
+        from.lane
     }
 
     /// Ends a hold. Called with nothing queued (after a flush), so that no contact of the held
@@ -136,11 +142,7 @@ impl Queue {
     /// The contact index and grains (c, i, j) of every lane queued from `from` on (a mark of the
     /// batch being filled, as [`Queue::hold`] takes).
     pub fn lanes_from(&self, from: Mark) -> impl Iterator<Item = (usize, u32, u32)> + '_ {
-        assert!(
-            from.flushes == self.flushes && from.lane <= self.len,
-            "a mark of a batch already flushed"
-        );
-        (from.lane..self.len).map(|l| (self.c[l] as usize, self.i[l], self.j[l]))
+        (self.lane_of(from)..self.len).map(|l| (self.c[l] as usize, self.i[l], self.j[l]))
     }
 
     /// Queues a contact evaluated by the caller, `ids` = (k, c, i, j): its lane.
