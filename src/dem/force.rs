@@ -552,7 +552,9 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
         // out of slot order, or one with a second run that cannot be queued whole. Any other row
         // with a second run is held from the moment a pair of that run touches, which needs all
         // its contacts still queued: so the batch is flushed here unless the whole row fits.
-        let mid = row_mid[i] as usize;
+        // (A 2D row is one run: its `mid` is its end, here as a constant fact so that 2D compiles
+        // no second loop.)
+        let mid = if two_runs { row_mid[i] as usize } else { end };
         let may_turn_late = two_runs && mid < end;
         let mut held = late_row || (may_turn_late && end - start > LANES_BATCH);
         if held {
@@ -566,85 +568,99 @@ fn evaluate_in<D: Dim, const SLEEPERS: bool>(
         let xi = x[i];
         let ri = r[i];
         let (vpi, wpi) = (vp[i], wp[i]);
-        for k in start..end {
-            let j = all_partners[k] as usize;
-            debug_assert!(j > i, "partner {j} of row {i} is not a later slot");
-            let flag_j = if SLEEPERS { flag[j] } else { AWAKE };
-            if SLEEPERS && flag_i | flag_j == 0 {
-                // Both asleep (or one fixed), neither on the boundary: frozen contact (its flag,
-                // and so its count, stays).
-                continue;
-            }
-            let d = x[j] - xi;
-            let dist2 = d.norm2();
-            let rj = r[j];
-            let rs = ri + rj;
-            let state = &mut states[k];
-            let was_touching = state.touching;
-            if dist2 >= rs * rs {
-                // Stored only on a change: most listed pairs are apart and stay apart.
-                if was_touching {
-                    state.touching = false;
-                    nc[i] -= 1;
-                    nc[j] -= 1;
-                    if sleeping {
-                        sleep_contact_changed(wake, flag_i, flag_j, i, j);
-                    }
+        // One listed pair k of the row (`$second_run`: whether k is in the row's second run). The
+        // row's two runs are two loops, so that the touching test's branch has a steady outcome in
+        // each (the first run's pairs nearly all touch, the second's nearly all are apart) and
+        // the change between them is a loop's end, known from the list alone: in one loop it was a
+        // mispredicted branch that waits on the loads of x[j] (2D rows are one run).
+        macro_rules! listed_pair {
+            ($k:expr, $second_run:expr) => {{
+                let k = $k;
+                let j = all_partners[k] as usize;
+                debug_assert!(j > i, "partner {j} of row {i} is not a later slot");
+                let flag_j = if SLEEPERS { flag[j] } else { AWAKE };
+                if SLEEPERS && flag_i | flag_j == 0 {
+                    // Both asleep (or one fixed), neither on the boundary: frozen contact (its flag,
+                    // and so its count, stays).
+                    continue;
                 }
-                continue;
-            }
-            if sleeping && (flag_i ^ flag_j) & AWAKE != 0 {
-                sleep_touch(touches_awake, wake, flag_i, flag_j, i, j, was_touching);
-            }
-            let c = used;
-            used += 1;
-            if held {
-                // Summed from `contacts` at the row's end (the others are summed by the batch).
-                contacts[c] = (i as u32, j as u32);
-            }
-            let pair = SteadyPair {
-                k,
-                c,
-                i,
-                j,
-                d,
-                dist2,
-                ri,
-                rj,
-                vpi,
-                vpj: vp[j],
-                wpi,
-                wpj: wp[j],
-            };
-            if was_touching {
-                steady.push(p, dt, pair, states, &mut sums);
-            } else {
-                // A new contact: one more for each grain; evaluated here and queued as
-                // evaluated. In the row's second run, it puts the row out of slot order: held
-                // from its start (its contacts queued so far with it).
-                if may_turn_late && k >= mid && !held {
-                    steady.queue_mut().hold(row_mark);
-                    held = true;
-                    for (c, i, j) in steady.queue().lanes_from(row_mark) {
-                        contacts[c] = (i, j);
+                let d = x[j] - xi;
+                let dist2 = d.norm2();
+                let rj = r[j];
+                let rs = ri + rj;
+                let state = &mut states[k];
+                let was_touching = state.touching;
+                if dist2 >= rs * rs {
+                    // Stored only on a change: most listed pairs are apart and stay apart.
+                    if was_touching {
+                        state.touching = false;
+                        nc[i] -= 1;
+                        nc[j] -= 1;
+                        if sleeping {
+                            sleep_contact_changed(wake, flag_i, flag_j, i, j);
+                        }
                     }
+                    continue;
+                }
+                if sleeping && (flag_i ^ flag_j) & AWAKE != 0 {
+                    sleep_touch(touches_awake, wake, flag_i, flag_j, i, j, was_touching);
+                }
+                let c = used;
+                used += 1;
+                if held {
+                    // Summed from `contacts` at the row's end (the others are summed by the batch).
                     contacts[c] = (i as u32, j as u32);
                 }
-                nc[i] += 1;
-                nc[j] += 1;
-                let out = pair_contact(p, dt, &pair, state);
-                sums.out.force[c] = out.force;
-                sums.out.n_cross_ft[c] = out.n_cross_ft;
-                steady.push_evaluated(p, dt, (k, c, i, j), states, &mut sums);
-                let o = out.onset.expect("a new contact has an onset correction");
-                onsets.push(PairOnset {
-                    i: i as u32,
-                    j: j as u32,
-                    k: k as u32,
-                    dj: o.dj,
-                    dl: o.dl,
-                });
-            }
+                let pair = SteadyPair {
+                    k,
+                    c,
+                    i,
+                    j,
+                    d,
+                    dist2,
+                    ri,
+                    rj,
+                    vpi,
+                    vpj: vp[j],
+                    wpi,
+                    wpj: wp[j],
+                };
+                if was_touching {
+                    steady.push(p, dt, pair, states, &mut sums);
+                } else {
+                    // A new contact: one more for each grain; evaluated here and queued as
+                    // evaluated. In the row's second run, it puts the row out of slot order: held
+                    // from its start (its contacts queued so far with it).
+                    if $second_run && may_turn_late && !held {
+                        steady.queue_mut().hold(row_mark);
+                        held = true;
+                        for (c, i, j) in steady.queue().lanes_from(row_mark) {
+                            contacts[c] = (i, j);
+                        }
+                        contacts[c] = (i as u32, j as u32);
+                    }
+                    nc[i] += 1;
+                    nc[j] += 1;
+                    let out = pair_contact(p, dt, &pair, state);
+                    sums.out.force[c] = out.force;
+                    sums.out.n_cross_ft[c] = out.n_cross_ft;
+                    steady.push_evaluated(p, dt, (k, c, i, j), states, &mut sums);
+                    let o = out.onset.expect("a new contact has an onset correction");
+                    onsets.push(PairOnset {
+                        i: i as u32,
+                        j: j as u32,
+                        k: k as u32,
+                        dj: o.dj,
+                        dl: o.dl,
+                    });
+                }
+            }};
+        }
+        for k in start..mid {
+            listed_pair!(k, false);
+        }
+        for k in mid..end {
+            listed_pair!(k, true);
         }
         if held {
             // The row's forces, all evaluated by the flush, summed in partner slot order after
