@@ -6,16 +6,24 @@
 //! rows) runs are continued twice, once as they are and once with the list rebuilt before every
 //! step (its rows then hold every contact in their first run, in slot order), and compared grain
 //! by grain and contact by contact, bit for bit. A four-grain case sets up the rare step the
-//! fed runs may not meet: new contacts in both runs of one row at once.
+//! fed runs may not meet: new contacts in both runs of one row at once. A dense polydisperse case
+//! drives the batch's bookkeeping of long rows: a row held from its start (more pairs than a
+//! batch), a row queued whole after a flush, both turning late with lanes queued.
 
 use sandpile::dem::scene::{Scene, TableDim};
+use sandpile::dem::{Dim, World};
 mod compare_runs;
 use compare_runs::{grains_and_contacts as state, sleeping_pile_2d, wall_table_3d};
 
 /// Continues `scene` for `steps` steps both ways; returns the largest number of late rows seen in
 /// the run that keeps its list.
 fn compare<D: TableDim>(scene: &Scene<D>, steps: usize) -> usize {
-    let (mut kept, mut rebuilt) = (scene.world.clone(), scene.world.clone());
+    compare_worlds(&scene.world, steps)
+}
+
+/// [`compare`] for a world.
+fn compare_worlds<D: Dim>(world: &World<D>, steps: usize) -> usize {
+    let (mut kept, mut rebuilt) = (world.clone(), world.clone());
     let mut late = 0;
     for k in 0..steps {
         kept.step();
@@ -60,7 +68,7 @@ fn row_order_does_not_matter_3d() {
 /// the skin from where the list was built, so the list is kept).
 #[test]
 fn onsets_in_both_runs_of_a_row_in_one_step() {
-    use sandpile::dem::{ContactParams, Linear, Vec3, World, D3};
+    use sandpile::dem::{ContactParams, Linear, Vec3, D3};
     let mut w = World::<D3>::new(ContactParams::PAPER_3D, 1.0e-4, false);
     w.add_grain(Vec3::new(0.013, -0.007, 0.021), Vec3::zero(), 1.0, false);
     // Slot 1: listed (within the skin) but apart; slots 2 and 3: touching.
@@ -133,4 +141,92 @@ fn onsets_in_both_runs_of_a_row_in_one_step() {
         state(&rebuilt),
         "the sums depend on the list's order"
     );
+}
+
+/// A dense polydisperse 3D case for the batch's bookkeeping of long rows. Three clusters, no
+/// gravity, no walls, each a centre grain in a shell of small grains (diameters 0.55-0.7, on a
+/// Fibonacci lattice of the sphere, so that no two small grains overlap), in slot order centre
+/// then shell:
+/// - A: diameter 5, 150 grains: a row of more pairs than a batch (held from its start), with 75
+///   contacts at once;
+/// - B: diameter 2.2, 40 grains: a row queued whole (it fits the empty batch), leaving its 20
+///   contacts queued;
+/// - C: diameter 2.6, 50 grains: a row queued whole with B's lanes before it, which does not fit
+///   with them (so the batch is flushed before it).
+///
+/// Half of each shell (alternate lattice points) touches its centre when the list is built, the
+/// other half is apart by 0.5e-3 to 2e-3, and all move inwards at 0.3 to 0.8 with a slip of up
+/// to 0.2 a component: within the contacts' first ~90 steps (the collision time) the apart half
+/// touches too. So all three rows turn late (a second-run contact begins) while their first-run
+/// contacts are still queued. Kept and rebuilt lists must give the same bits.
+#[test]
+fn dense_rows_longer_than_a_batch() {
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use sandpile::dem::lanes::LANES_BATCH;
+    use sandpile::dem::{ContactParams, Linear, Vec3, D3};
+    let mut rng = ChaCha8Rng::seed_from_u64(20261222);
+    let mut w = World::<D3>::new(ContactParams::PAPER_3D, 1.0e-4, false);
+    let mut centres = Vec::new();
+    for (c, d, count) in [
+        (Vec3::zero(), 5.0, 150),
+        (Vec3::new(12.0, 0.0, 0.0), 2.2, 40),
+        (Vec3::new(24.0, 0.0, 0.0), 2.6, 50),
+    ] {
+        centres.push(w.add_grain(c, Vec3::zero(), d, false));
+        // Fibonacci lattice: `count` nearly evenly spaced unit vectors.
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        for k in 0..count {
+            let z = 1.0 - 2.0 * (k as f64 + 0.5) / count as f64;
+            let s = (1.0 - z * z).sqrt();
+            let phi = golden * k as f64;
+            let u = Vec3::new(s * phi.cos(), s * phi.sin(), z);
+            let ds = rng.random_range(0.55..0.7);
+            let gap = if k % 2 == 0 {
+                rng.random_range(-5e-4..-5e-5)
+            } else {
+                rng.random_range(5e-4..2e-3)
+            };
+            let x = c + u * (0.5 * (d + ds) + gap);
+            let slip = Vec3::new(
+                rng.random_range(-0.2..0.2),
+                rng.random_range(-0.2..0.2),
+                rng.random_range(-0.2..0.2),
+            );
+            let v = u * (-rng.random_range(0.3..0.8)) + slip;
+            w.add_grain(x, v, ds, false);
+        }
+    }
+    w.step();
+    w.rebuild_neighbors();
+    let nl = &w.neighbors;
+    let (len, first) = (
+        |i: usize| (nl.start[i + 1] - nl.start[i]) as usize,
+        |i: usize| (nl.mid[i] - nl.start[i]) as usize,
+    );
+    let [a, b, c] = [centres[0], centres[1], centres[2]];
+    assert!(len(a) > LANES_BATCH, "row {a}: {} partners", len(a));
+    assert!(first(a) > LANES_BATCH, "row {a}: {} touching", first(a));
+    assert!(len(b) <= LANES_BATCH && len(c) <= LANES_BATCH);
+    assert!(
+        first(b) + len(c) > LANES_BATCH,
+        "rows {b} and {c}: {} + {} pairs fit a batch",
+        first(b),
+        len(c)
+    );
+    let (builds, mut kept) = (w.neighbors.builds, w.clone());
+    let mut late = [false; 3];
+    for chunk in 0..3 {
+        compare_worlds(&kept, 100);
+        for _ in 0..100 {
+            kept.step();
+            if chunk == 0 {
+                for (seen, &i) in late.iter_mut().zip(&centres) {
+                    *seen |= kept.neighbors.late_rows.contains(&(i as u32));
+                }
+            }
+        }
+    }
+    assert_eq!(kept.neighbors.builds, builds, "the list was rebuilt");
+    assert_eq!(late, [true; 3], "rows {a}, {b}, {c}: late");
 }
