@@ -149,8 +149,15 @@ impl Queue {
     #[inline(always)]
     fn push_evaluated(&mut self, (k, c, i, j): (usize, usize, usize, usize)) -> usize {
         let l = self.push(k, c, i, j);
-        self.evaluated |= 1 << l;
+        self.mark_evaluated(l);
         l
+    }
+
+    /// Marks lane `l` as evaluated: the flush takes its force and history from the caller's
+    /// arrays (at its contact and history indices) instead of from its run.
+    #[inline(always)]
+    fn mark_evaluated(&mut self, l: usize) {
+        self.evaluated |= 1 << l;
     }
 
     /// The lanes queued as evaluated, with their contact and history indices, ascending.
@@ -866,8 +873,8 @@ impl SteadyBatch<D3> for Lanes3d {
         states: &mut [PairState<D3>],
         sums: &mut Sums<D3>,
     ) {
-        self.lane(false, k, c, i, j);
-        self.q.evaluated |= 1 << self.q.len;
+        let l = self.lane(false, k, c, i, j);
+        self.q.mark_evaluated(l);
         self.queued(p, dt, states, sums);
     }
 
