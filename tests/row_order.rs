@@ -18,18 +18,21 @@ use compare_runs::{grains_and_contacts as state, sleeping_pile_2d, wall_table_3d
 /// Continues `scene` for `steps` steps both ways; returns the largest number of late rows seen in
 /// the run that keeps its list.
 fn compare<D: TableDim>(scene: &Scene<D>, steps: usize) -> usize {
-    compare_worlds(&scene.world, steps)
+    let mut late = 0;
+    compare_worlds(&scene.world, steps, |kept| {
+        late = late.max(kept.neighbors.late_rows.len());
+    });
+    late
 }
 
-/// [`compare`] for a world.
-fn compare_worlds<D: Dim>(world: &World<D>, steps: usize) -> usize {
+/// [`compare`] for a world, with `seen` shown the run that keeps its list after every step.
+fn compare_worlds<D: Dim>(world: &World<D>, steps: usize, mut seen: impl FnMut(&World<D>)) {
     let (mut kept, mut rebuilt) = (world.clone(), world.clone());
-    let mut late = 0;
     for k in 0..steps {
         kept.step();
         rebuilt.rebuild_neighbors();
         rebuilt.step();
-        late = late.max(kept.neighbors.late_rows.len());
+        seen(&kept);
         if k % 100 == 99 {
             assert_eq!(
                 state(&kept),
@@ -40,7 +43,6 @@ fn compare_worlds<D: Dim>(world: &World<D>, steps: usize) -> usize {
         }
     }
     assert_eq!(state(&kept), state(&rebuilt), "the runs differ at the end");
-    late
 }
 
 /// 2D, w = 16 fed at T = 2 with sleeping on for 8 time units, then 2000 steps: a 2D row is one
@@ -214,19 +216,14 @@ fn dense_rows_longer_than_a_batch() {
         first(b),
         len(c)
     );
-    let (builds, mut kept) = (w.neighbors.builds, w.clone());
-    let mut late = [false; 3];
-    for chunk in 0..3 {
-        compare_worlds(&kept, 100);
-        for _ in 0..100 {
-            kept.step();
-            if chunk == 0 {
-                for (seen, &i) in late.iter_mut().zip(&centres) {
-                    *seen |= kept.neighbors.late_rows.contains(&(i as u32));
-                }
-            }
+    let builds = w.neighbors.builds;
+    let (mut rebuilt, mut late) = (false, [false; 3]);
+    compare_worlds(&w, 300, |kept| {
+        rebuilt |= kept.neighbors.builds != builds;
+        for (seen, &i) in late.iter_mut().zip(&centres) {
+            *seen |= kept.neighbors.late_rows.contains(&(i as u32));
         }
-    }
-    assert_eq!(kept.neighbors.builds, builds, "the list was rebuilt");
+    });
+    assert!(!rebuilt, "the list was rebuilt");
     assert_eq!(late, [true; 3], "rows {a}, {b}, {c}: late");
 }
