@@ -1,9 +1,10 @@
-//! The integrator's step is compiled twice, for x86-64's baseline SSE2 and for AVX (chosen at run
-//! time, `World::step`): both copies do the same IEEE operations, so they must give the same bits.
-//! Fed 2D (sleeping on) and 3D (sleeping and freezing on, a wall table) runs are continued for
-//! the same steps through each copy and compared grain by grain, bit for bit. On a CPU without
-//! AVX both runs take the baseline copy and the test checks nothing more than determinism (it
-//! says so).
+//! The integrator's step is compiled three times, for x86-64's baseline SSE2, for AVX and for
+//! AVX-512 (the widest the CPU has is chosen at run time, `World::step`): all copies do the same
+//! IEEE operations, so they must give the same bits. Fed 2D (sleeping on) and 3D (sleeping and
+//! freezing on, a wall table) runs are continued for the same steps through the chosen copy and
+//! through each narrower one the CPU runs, and compared grain by grain, bit for bit. On a CPU
+//! without AVX there is no other copy and the test checks nothing more than determinism (it says
+//! so).
 //!
 //! The force evaluation is compiled twice as well: with the sleeper tests, and without them for a
 //! scene where sleeping is off and every mobile grain is awake. Fed 2D and 3D runs with sleeping
@@ -12,7 +13,7 @@
 use sandpile::dem::scene::{Scene, TableDim};
 mod compare_runs;
 use compare_runs::{config, fed, grains_and_contacts as state, sleeping_pile_2d, wall_table_3d};
-use sandpile::dem::{World, D2};
+use sandpile::dem::{Isa, World, D2};
 
 /// Continues `a` with `World::step` and `b` with `step_b` for `steps` steps, and compares them
 /// grain by grain and contact by contact, bit for bit, every 100 steps and at the end (`what`
@@ -20,7 +21,7 @@ use sandpile::dem::{World, D2};
 fn continue_both<D: TableDim>(
     (mut a, mut b): (World<D>, World<D>),
     steps: usize,
-    step_b: fn(&mut World<D>),
+    step_b: impl Fn(&mut World<D>),
     what: &str,
     mut after: impl FnMut(usize, &World<D>),
 ) -> World<D> {
@@ -45,21 +46,27 @@ fn continue_both<D: TableDim>(
 /// were asleep at some check and how many grain-grain contacts there were at the end.
 fn compare<D: TableDim>(scene: &Scene<D>, steps: usize) -> (usize, usize) {
     let mut slept = 0;
-    let a = continue_both(
-        (scene.world.clone(), scene.world.clone()),
-        steps,
-        World::step_baseline,
-        "copies",
-        |k, a| {
-            if k % 100 == 99 {
-                slept = slept.max(a.sleep.asleep.iter().filter(|&&s| s).count());
-            }
-        },
-    );
-    #[cfg(target_arch = "x86_64")]
-    if !std::arch::is_x86_feature_detected!("avx") {
-        println!("this CPU has no AVX: both runs took the baseline copy");
+    let best = Isa::best();
+    let mut narrower: Vec<Isa> = Isa::available().into_iter().filter(|&i| i < best).collect();
+    if narrower.is_empty() {
+        println!("this CPU has only the baseline copy: both runs took it");
+        narrower.push(best);
     }
+    let mut a = None;
+    for isa in narrower {
+        a = Some(continue_both(
+            (scene.world.clone(), scene.world.clone()),
+            steps,
+            move |w: &mut World<D>| w.step_in(isa),
+            &format!("{best:?} and {isa:?} copies"),
+            |k, a| {
+                if k % 100 == 99 {
+                    slept = slept.max(a.sleep.asleep.iter().filter(|&&s| s).count());
+                }
+            },
+        ));
+    }
+    let a = a.expect("at least one comparison");
     (slept, a.neighbors.touching().len())
 }
 

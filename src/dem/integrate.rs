@@ -34,6 +34,7 @@ use super::dim::{Dim, Linear};
 use super::error::DemError;
 use super::force::{evaluate, reset_forces, Work};
 use super::grain::Grains;
+use super::isa::Isa;
 use super::neighbor::{NeighborList, PairState};
 use super::sleep::{self, SleepConfig, SleepRecord, SleepState, AWAKE, BOUNDARY};
 use super::wall::Wall;
@@ -481,31 +482,45 @@ impl<D: Dim> World<D> {
     /// Advances one time step.
     ///
     /// The step's body ([`World::advance`], with the force evaluation and the sleep update inlined
-    /// into it) is compiled twice: for x86-64's baseline SSE2 and for AVX, which runs where the
-    /// CPU has it (detected at run time). AVX's three-operand instructions save the register
-    /// copies of SSE2's two-operand ones (about a tenth of the step's instructions). Fused
-    /// multiply-add is not enabled (it would round once where the code rounds twice), so both
-    /// copies do the same IEEE operations and give the same bits on every x86-64 machine.
+    /// into it) is compiled three times: for x86-64's baseline SSE2, for AVX and for AVX-512, and
+    /// the widest the CPU has runs ([`Isa::best`], detected at run time). AVX's three-operand
+    /// instructions save the register copies of SSE2's two-operand ones (about a tenth of the
+    /// step's instructions); AVX-512's 32 vector registers and mask registers save spills and
+    /// blends. No multiply and add is fused (Rust never contracts them), so every copy does the
+    /// same IEEE operations and gives the same bits on every x86-64 machine ([`crate::dem::isa`]).
     pub fn step(&mut self) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the CPU has AVX (checked just above), the only requirement of `step_avx`.
-            unsafe { self.step_avx() };
-            return;
-        }
-        self.step_baseline();
+        self.step_in(Isa::best());
     }
 
-    /// [`World::step`] with x86-64's baseline instructions (SSE2) whatever the CPU has: the same
-    /// step, for checking that both copies give the same bits (`tests/step_copies.rs`).
-    pub fn step_baseline(&mut self) {
-        self.advance();
+    /// [`World::step`] through the copy compiled for `isa`, whatever else the CPU has (panics if
+    /// it has not got `isa`): the same step, for checking that all copies give the same bits
+    /// (`tests/step_copies.rs`).
+    pub fn step_in(&mut self, isa: Isa) {
+        isa.assert_available();
+        match isa {
+            Isa::Baseline => self.advance(),
+            // SAFETY: the CPU has the instruction set (asserted just above), the only requirement
+            // of each copy.
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx => unsafe { self.step_avx() },
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => unsafe { self.step_avx512() },
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => unreachable!("{isa:?} is x86-64's"),
+        }
     }
 
     /// [`World::advance`] compiled for AVX (see [`World::step`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     fn step_avx(&mut self) {
+        self.advance();
+    }
+
+    /// [`World::advance`] compiled for AVX-512 F, DQ and VL (see [`World::step`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx,avx2,avx512f,avx512dq,avx512vl")]
+    fn step_avx512(&mut self) {
         self.advance();
     }
 

@@ -1,25 +1,27 @@
 //! The steady contacts evaluated many at once: a batch of up to [`LANES_BATCH`] contacts kept as
 //! a structure of arrays and run through branch-free loops (two in 2D, four in 3D, so that the
 //! law's chain of square roots and divisions overlaps across contacts), which the compiler turns
-//! into packed code: four contacts per instruction with AVX where the CPU has it (detected at run
-//! time), else two with SSE2 (x86-64's baseline); on other targets whatever the compiler makes of
-//! the same loop (NEON's two lanes on aarch64, or one contact at a time).
+//! into packed code for the widest instruction set the CPU has ([`Isa::best`], detected at run
+//! time): AVX-512, AVX (four contacts per instruction) or SSE2 (two, x86-64's baseline); on other
+//! targets whatever the compiler makes of the same loop (NEON's two lanes on aarch64, or one
+//! contact at a time).
 //!
 //! Every lane does exactly the IEEE operations of the scalar path
 //! ([`crate::dem::force::steady_contact`]: the unit normal, the slip velocity, eq. 1-5 with the 2D
 //! or 3D tangential rule of [`crate::dem::contact`]; for a 3D wall contact
 //! [`crate::dem::force::steady_wall_contact`], which starts from the normal and slip), in the same order
 //! and with the same roundings; the branches become selects, both sides computed. Packed and
-//! scalar SSE2 and AVX arithmetic round alike (IEEE binary64, round to nearest; no fused
-//! multiply-add is enabled, and Rust never contracts a multiply and an add), so the forces are the
-//! same bits as the one-by-one evaluation on every x86-64 machine, with or without AVX; the tests
-//! below check that on random contacts of every branch (and the SSE2 loop against the AVX one),
+//! scalar SSE2, AVX and AVX-512 arithmetic round alike (IEEE binary64, round to nearest; Rust never
+//! contracts a multiply and an add into a fused one), so the forces are the same bits as the
+//! one-by-one evaluation on every x86-64 machine, whichever copy it runs; the tests below check
+//! that on random contacts of every branch (and the SSE2 loop against every other the CPU has),
 //! and `bench fingerprint` on whole runs. A flush adds the forces to the grains in the order the
 //! contacts were queued, or keeps them per contact for a held row ([`Queue`]).
 
 use super::contact::ContactParams;
 use super::dim::{Dim, Vec2, Vec3, D2, D3};
 use super::force::{SteadyBatch, SteadyPair, Sums, WallPair};
+use super::isa::Isa;
 use super::neighbor::PairState;
 
 /// Contacts per batch: enough that the loop's set-up is paid rarely, few enough that the arrays
@@ -252,24 +254,42 @@ trait LaneLoop {
     fn run_lanes(&mut self, p: &ContactParams, dt: f64);
 }
 
-/// Runs a batch's queued contacts with the widest lanes the CPU has: four with AVX (detected at
-/// run time), else SSE2's two. The same loop compiled twice: packed IEEE operations do not depend
-/// on the lane count (no fused multiply-add is enabled), so both give the same bits.
+/// Runs a batch's queued contacts with the widest lanes the CPU has ([`Isa::best`]): up to eight
+/// with AVX-512 (as the compiler chooses), four with AVX, else SSE2's two. The same loop compiled
+/// three times: packed IEEE operations do not depend on the lane count (no fused multiply-add is
+/// used), so all give the same bits.
 #[inline(never)]
 fn run<B: LaneLoop>(batch: &mut B, p: &ContactParams, dt: f64) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx") {
-        // SAFETY: the CPU has AVX (checked just above), the only requirement of `run_avx`.
-        unsafe { run_avx(batch, p, dt) };
-        return;
+    run_in(Isa::best(), batch, p, dt);
+}
+
+/// [`run`] with the loop compiled for `isa` (panics if the CPU has not got it).
+fn run_in<B: LaneLoop>(isa: Isa, batch: &mut B, p: &ContactParams, dt: f64) {
+    isa.assert_available();
+    match isa {
+        Isa::Baseline => batch.run_lanes(p, dt),
+        // SAFETY: the CPU has the instruction set (asserted just above), the only requirement of
+        // each copy.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx => unsafe { run_avx(batch, p, dt) },
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { run_avx512(batch, p, dt) },
+        #[cfg(not(target_arch = "x86_64"))]
+        _ => unreachable!("{isa:?} is x86-64's"),
     }
-    batch.run_lanes(p, dt);
 }
 
 /// [`LaneLoop::run_lanes`] compiled for AVX.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 fn run_avx<B: LaneLoop>(batch: &mut B, p: &ContactParams, dt: f64) {
+    batch.run_lanes(p, dt);
+}
+
+/// [`LaneLoop::run_lanes`] compiled for AVX-512 (F, DQ, VL: [`Isa::Avx512`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx,avx2,avx512f,avx512dq,avx512vl")]
+fn run_avx512<B: LaneLoop>(batch: &mut B, p: &ContactParams, dt: f64) {
     batch.run_lanes(p, dt);
 }
 
@@ -1077,9 +1097,8 @@ mod tests {
             let psi = &states[k].psi;
             assert_eq!(text(psi), text(&want_states[k].psi), "psi, {what}");
         }
-        // The loop as compiled for SSE2 against the run-time choice (AVX where the CPU has it;
-        // on a CPU without AVX both are the SSE2 loop and this part cannot fail): one batch, not
-        // flushed, run both ways.
+        // The loop as compiled for SSE2 against each other copy the CPU runs (none on a CPU
+        // without AVX, where this part checks nothing): one batch, not flushed, run each way.
         let mut states: Vec<_> = pairs.iter().map(|&(_, psi)| state(psi)).collect();
         let (mut f, mut tau) = sums_zero();
         let mut sums = Sums {
@@ -1092,14 +1111,7 @@ mod tests {
         for &(pair, _) in pairs.iter().take(LANES_BATCH - 1) {
             sse2.push(p, dt, pair, &mut states, &mut sums);
         }
-        let mut chosen = sse2.clone();
-        sse2.run_sse2(p, dt);
-        chosen.run_chosen(p, dt);
-        assert_eq!(
-            sse2.outputs(),
-            chosen.outputs(),
-            "SSE2 and AVX lanes differ"
-        );
+        sse2.assert_copies_agree(p, dt);
     }
 
     /// Grains in the tests' force sums: rows of three pairs (`grains_of`), partners from 512 on.
@@ -1136,13 +1148,22 @@ mod tests {
         (f, tau)
     }
 
-    /// The two compilations of a batch's loop, for the test above.
+    /// The compilations of a batch's loop, for the tests above.
     trait Lanes: LaneLoop + Clone + Sized {
-        fn run_sse2(&mut self, p: &ContactParams, dt: f64) {
-            self.run_lanes(p, dt);
-        }
-        fn run_chosen(&mut self, p: &ContactParams, dt: f64) {
-            run(self, p, dt);
+        /// Runs a copy of the queued batch through the SSE2 loop and one through each other
+        /// loop the CPU runs, and requires the same outputs and histories, bit for bit.
+        fn assert_copies_agree(&self, p: &ContactParams, dt: f64) {
+            let mut sse2 = self.clone();
+            run_in(Isa::Baseline, &mut sse2, p, dt);
+            for isa in Isa::available().into_iter().skip(1) {
+                let mut other = self.clone();
+                run_in(isa, &mut other, p, dt);
+                assert_eq!(
+                    sse2.outputs(),
+                    other.outputs(),
+                    "SSE2 and {isa:?} lanes differ"
+                );
+            }
         }
         /// The outputs and histories, as text (equal text, equal bits).
         fn outputs(&self) -> String;
@@ -1510,14 +1531,7 @@ mod tests {
             for &(wall, _) in walls.iter().take(LANES_BATCH - 1) {
                 sse2.push_wall(&p, dt, wall, &mut wall_states, &mut sums);
             }
-            let mut chosen = sse2.clone();
-            sse2.run_sse2(&p, dt);
-            chosen.run_chosen(&p, dt);
-            assert_eq!(
-                sse2.outputs(),
-                chosen.outputs(),
-                "SSE2 and AVX lanes differ"
-            );
+            sse2.assert_copies_agree(&p, dt);
         }
         assert!(
             reached.iter().all(|&c| c >= 5),
