@@ -1,6 +1,7 @@
 #!/bin/sh
 # make bench: our engine against LAMMPS on the standard scenes (see src/bench.rs).
-# Installs Debian's lammps package if `lmp` is missing. BENCH_SCALE=0.25 shortens every run
+# Installs Debian's lammps package if `lmp` is missing. BENCH_REPEATS=5 runs every scene five
+# times and ends with the medians of the goal ratios. BENCH_SCALE=0.25 shortens every run
 # (scenes: 2d_flow, 2d_flow_sleep, 2d_rest, 3d_flow; the first run also prepares and caches the
 # warmed states in $SANDPILE_STATE_DIR or state/, the 3D pile about
 # 10 min of one core if no other experiment has made it).
@@ -15,4 +16,8 @@ if ! command -v lmp >/dev/null 2>&1; then
 fi
 export OMP_NUM_THREADS=1
 ${CARGO:-cargo} build --release --quiet --bin bench
+if [ -n "${BENCH_REPEATS:-}" ]; then
+    # BENCH_REPEATS=N: all scenes N times, ending with the medians of the goal ratios.
+    exec "${CARGO_TARGET_DIR:-target}/release/bench" repeat "$BENCH_REPEATS"
+fi
 exec "${CARGO_TARGET_DIR:-target}/release/bench"

@@ -422,8 +422,76 @@ fn scale() -> f64 {
         .unwrap_or(1.0)
 }
 
-/// The standard scenes (see `make bench`).
+/// The standard scenes (see `make bench`): each row, then the `bench:` line of the goal ratios.
 pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
+    let ratios: Vec<f64> = measure_all()?.iter().map(print_row).collect();
+    println!("{}", goal_line("bench", &ratios));
+    Ok(())
+}
+
+/// [`run_all`] `repeats` times in a row (`make bench BENCH_REPEATS=N`): each run's rows and
+/// its goal line (`bench run k/N: ...`), then the spread of each goal ratio over the runs and,
+/// last, the `bench:` line of their medians. Each run times our scene and LAMMPS's one after the
+/// other, so its ratio pairs measurements taken close in time; the median over runs is what a
+/// change of the machine's speed between the two programs' runs (up to ~20% on this machine)
+/// moves least.
+pub fn run_repeated(repeats: usize) -> Result<(), Box<dyn std::error::Error>> {
+    if repeats == 0 {
+        return Err("bench repeat: REPEATS must be at least 1".into());
+    }
+    let mut runs: Vec<Vec<f64>> = Vec::new();
+    for r in 1..=repeats {
+        let ratios: Vec<f64> = measure_all()?.iter().map(print_row).collect();
+        println!(
+            "{}",
+            goal_line(&format!("bench run {r}/{repeats}"), &ratios)
+        );
+        runs.push(ratios);
+    }
+    let column = |c: usize| -> Vec<f64> { runs.iter().map(|run| run[c]).collect() };
+    let spread = |c: usize| {
+        let v = column(c);
+        let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        format!("{lo:.2}-{hi:.2}")
+    };
+    println!(
+        "bench spread over {repeats} runs: 2d_flow={} 2d_rest={} 3d_flow={}",
+        spread(0),
+        spread(2),
+        spread(3)
+    );
+    let medians: Vec<f64> = (0..runs[0].len()).map(|c| median(column(c))).collect();
+    println!("{}", goal_line("bench", &medians));
+    Ok(())
+}
+
+/// The goal line `<label>: 2d_flow=.. 2d_rest=.. 3d_flow=..` of one run's ratios (in the order of
+/// [`measure_all`]'s rows).
+fn goal_line(label: &str, ratios: &[f64]) -> String {
+    format!(
+        "{label}: 2d_flow={:.2} 2d_rest={:.1} 3d_flow={:.2}",
+        ratios[0], ratios[2], ratios[3]
+    )
+}
+
+/// The median of `v` (the mean of the middle two for an even count; NaN for none).
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
+    }
+}
+
+/// One run of the standard scenes, ours and LAMMPS's: 2d_flow, 2d_flow_sleep, 2d_rest, 3d_flow,
+/// 3d_flow_freeze.
+fn measure_all() -> Result<Vec<Row>, Box<dyn std::error::Error>> {
     let dir = std::env::temp_dir().join(format!("sandpile-bench-{}", std::process::id()));
     let k = scale();
     let have_lammps = std::process::Command::new("lmp")
@@ -523,13 +591,8 @@ pub fn run_all() -> Result<(), Box<dyn std::error::Error>> {
                    units after 30 untimed; ratio = LAMMPS time / our time for the same run",
         });
     }
-    let ratios: Vec<f64> = rows.iter().map(print_row).collect();
     let _ = std::fs::remove_dir_all(&dir);
-    println!(
-        "bench: 2d_flow={:.2} 2d_rest={:.1} 3d_flow={:.2}",
-        ratios[0], ratios[2], ratios[3]
-    );
-    Ok(())
+    Ok(rows)
 }
 
 /// The bench's 3D pile `base` (made from `cfg`) as the 3D experiments run it (Figs. 1, 6, 7:
@@ -677,7 +740,8 @@ fn rest_variants(
     Ok(())
 }
 
-/// The bench program's entry point: `bench` (all scenes, with LAMMPS), `bench profile STEPS`,
+/// The bench program's entry point: `bench` (all scenes, with LAMMPS), `bench repeat N` (all
+/// scenes N times, ending with the medians, [`run_repeated`]), `bench profile STEPS`,
 /// `bench profile3d STEPS` (only our 2D or 3D flowing scene, for a profiler), `bench
 /// profile-rest DURATION` (the 2D rest scene with sleeping, from its start), `bench
 /// profile3d-freeze DURATION` (the bench's 3d_flow_freeze scene alone, [`freezing_scene_3d`]),
@@ -687,6 +751,15 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.is_empty() {
         return run_all();
+    }
+    if args.first().map(String::as_str) == Some("repeat") {
+        let text = args
+            .get(1)
+            .ok_or("bench repeat needs REPEATS (a count, at least 1)")?;
+        let repeats: usize = text
+            .parse()
+            .map_err(|e| format!("bench repeat: REPEATS {text:?}: {e} (a count, at least 1)"))?;
+        return run_repeated(repeats);
     }
     if args.first().map(String::as_str) == Some("profile") {
         let steps: u64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(5000);
@@ -779,7 +852,7 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
         return rest_variants(num(1, "TIME")?, num(2, "WAKE_FORCE")?, repeats);
     }
     Err(
-        "usage: bench [profile STEPS | profile3d STEPS | profile3d-freeze DURATION | \
+        "usage: bench [repeat REPEATS | profile STEPS | profile3d STEPS | profile3d-freeze DURATION | \
          profile-rest DURATION | fingerprint | \
          locality [REPEATS] | rest-variants TIME WAKE_FORCE [REPEATS]]"
             .into(),
@@ -838,4 +911,26 @@ fn fingerprint() -> Result<(), Box<dyn std::error::Error>> {
         println!("3d_flow sleep+freeze={sleep}: {}", state_hash(&scene));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The median of an odd count is the middle value, of an even count the mean of the middle
+    /// two, whatever the order given; of none, NaN.
+    #[test]
+    fn median_of_odd_and_even_counts() {
+        assert_eq!(median(vec![3.17, 2.56, 3.02, 2.98, 3.02]), 3.02);
+        assert_eq!(median(vec![4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert!(median(Vec::new()).is_nan());
+    }
+
+    /// The goal line takes 2d_flow, 2d_rest and 3d_flow from the rows' order (skipping
+    /// 2d_flow_sleep and 3d_flow_freeze), with the digits the issue's line has.
+    #[test]
+    fn goal_line_picks_the_goal_rows() {
+        let line = goal_line("bench", &[5.016, 3.0, 32.34, 3.174, 5.4]);
+        assert_eq!(line, "bench: 2d_flow=5.02 2d_rest=32.3 3d_flow=3.17");
+    }
 }
