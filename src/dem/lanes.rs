@@ -29,10 +29,15 @@ use super::neighbor::PairState;
 pub const LANES_BATCH: usize = 64;
 const _: () = assert!(LANES_BATCH <= 64, "Queue::evaluated holds one bit per lane");
 
-/// The lanes of the widest packed loop (AVX: four binary64), which a batch's loops run in
-/// groups of ([`Queue::lanes_run`]).
+/// The lanes of a packed loop of each copy, which a batch's loops run in groups of
+/// ([`Queue::lanes_run`]): four binary64 (AVX's register) for the SSE2 and AVX copies, eight
+/// (AVX-512's) for the AVX-512 copy. Eight for all would compute up to four idle lanes per
+/// batch in the AVX copy; four in the AVX-512 copy leaves a batch of 8k + 4 lanes a masked
+/// epilogue (measured: the 3D pass 1.02x faster with eight, 2D unchanged).
 const LANE_GROUP: usize = 4;
+const LANE_GROUP_AVX512: usize = 8;
 const _: () = assert!(LANES_BATCH.is_multiple_of(LANE_GROUP));
+const _: () = assert!(LANES_BATCH.is_multiple_of(LANE_GROUP_AVX512));
 
 /// [`Queue::held_from`] when no row is held.
 const NOT_HELD: usize = usize::MAX;
@@ -122,15 +127,16 @@ impl Queue {
         self.held_from = NOT_HELD;
     }
 
-    /// How many lanes a batch's loops run: the queued ones, rounded up to a multiple of
-    /// [`LANE_GROUP`] (at most a batch). The lanes are independent, so the ones past the queued
-    /// compute whatever their arrays hold and nothing reads them; a batch of a length the packed
-    /// loop does not divide would run its last lanes one at a time, at four times a packed
-    /// lane's cost (the 3D pass flushes before a row with a second run that does not fit and at
-    /// a held row's end, so most 3D batches are a little short of full).
+    /// How many lanes a batch's loops run: the queued ones, rounded up to a multiple of the
+    /// copy's group `G` ([`LANE_GROUP`], [`LANE_GROUP_AVX512`]; at most a batch). The lanes are
+    /// independent, so the ones past the queued compute whatever their arrays hold and nothing
+    /// reads them; a batch of a length the packed loop does not divide would run its last lanes
+    /// in an epilogue, one at a time or masked, at up to four times a packed lane's cost (the 3D
+    /// pass flushes before a row with a second run that does not fit and at a held row's end, so
+    /// most 3D batches are a little short of full).
     #[inline(always)]
-    fn lanes_run(&self) -> usize {
-        self.len.next_multiple_of(LANE_GROUP).min(LANES_BATCH)
+    fn lanes_run<const G: usize>(&self) -> usize {
+        self.len.next_multiple_of(G).min(LANES_BATCH)
     }
 
     /// Queues a contact: its lane.
@@ -250,8 +256,8 @@ impl Queue {
 
 /// A batch's branch-free loop, which [`run`] compiles once per instruction set.
 trait LaneLoop {
-    /// Runs the queued contacts, lane by lane.
-    fn run_lanes(&mut self, p: &ContactParams, dt: f64);
+    /// Runs the queued contacts, lane by lane, in groups of `G` ([`Queue::lanes_run`]).
+    fn run_lanes<const G: usize>(&mut self, p: &ContactParams, dt: f64);
 }
 
 /// Runs a batch's queued contacts with the widest lanes the CPU has ([`Isa::best`]): up to eight
@@ -267,7 +273,7 @@ fn run<B: LaneLoop>(batch: &mut B, p: &ContactParams, dt: f64) {
 fn run_in<B: LaneLoop>(isa: Isa, batch: &mut B, p: &ContactParams, dt: f64) {
     isa.assert_available();
     match isa {
-        Isa::Baseline => batch.run_lanes(p, dt),
+        Isa::Baseline => batch.run_lanes::<LANE_GROUP>(p, dt),
         // SAFETY: the CPU has the instruction set (asserted just above), the only requirement of
         // each copy.
         #[cfg(target_arch = "x86_64")]
@@ -283,14 +289,14 @@ fn run_in<B: LaneLoop>(isa: Isa, batch: &mut B, p: &ContactParams, dt: f64) {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 fn run_avx<B: LaneLoop>(batch: &mut B, p: &ContactParams, dt: f64) {
-    batch.run_lanes(p, dt);
+    batch.run_lanes::<LANE_GROUP>(p, dt);
 }
 
 /// [`LaneLoop::run_lanes`] compiled for AVX-512 (F, DQ, VL: [`Isa::Avx512`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx,avx2,avx512f,avx512dq,avx512vl")]
 fn run_avx512<B: LaneLoop>(batch: &mut B, p: &ContactParams, dt: f64) {
-    batch.run_lanes(p, dt);
+    batch.run_lanes::<LANE_GROUP_AVX512>(p, dt);
 }
 
 /// A batch of queued 2D steady contacts, one array per input and output.
@@ -351,8 +357,8 @@ impl LaneLoop for Lanes2d {
     /// chain of a square root and two divisions overlaps across contacts (see the 3D loops); the
     /// first hands the normal, the slip and F_n on in the spent input arrays.
     #[inline(always)]
-    fn run_lanes(&mut self, p: &ContactParams, dt: f64) {
-        let n = self.q.lanes_run();
+    fn run_lanes<const G: usize>(&mut self, p: &ContactParams, dt: f64) {
+        let n = self.q.lanes_run::<G>();
         let (neg_k_n, eta_n, neg_k_t, k_t, mu) = (-p.k_n, p.eta_n, -p.k_t, p.k_t, p.mu);
         {
             // In: x_j - x_i; out: the unit normal.
@@ -633,8 +639,8 @@ impl LaneLoop for Lanes3d {
     /// which are spent by then (each array's new content is named where it is written). Wall
     /// contacts enter the first loop with their normal, overlap and slip given.
     #[inline(always)]
-    fn run_lanes(&mut self, p: &ContactParams, dt: f64) {
-        let n = self.q.lanes_run();
+    fn run_lanes<const G: usize>(&mut self, p: &ContactParams, dt: f64) {
+        let n = self.q.lanes_run::<G>();
         let (neg_k_n, eta_n, neg_k_t, k_t, mu, eta_t) =
             (-p.k_n, p.eta_n, -p.k_t, p.k_t, p.mu, p.eta_t);
         // 1: the normal, the slip, F_n and Psi transported up to its rescale.
@@ -1165,17 +1171,27 @@ mod tests {
                 );
             }
         }
-        /// The outputs and histories, as text (equal text, equal bits).
+        /// The queued lanes' outputs and histories, as text (equal text, equal bits). The idle
+        /// lanes past them differ between copies, which run groups of different widths.
         fn outputs(&self) -> String;
     }
     impl Lanes for Lanes2d {
         fn outputs(&self) -> String {
-            format!("{:?} {:?} {:?} {:?}", self.fx, self.fy, self.ncf, self.psi)
+            let n = self.q.len;
+            let (fx, fy, ncf, psi) = (&self.fx[..n], &self.fy[..n], &self.ncf[..n], &self.psi[..n]);
+            format!("{fx:?} {fy:?} {ncf:?} {psi:?}")
         }
     }
     impl Lanes for Lanes3d {
         fn outputs(&self) -> String {
-            format!("{:?} {:?} {:?}", self.f, self.ncf, self.psi)
+            let n = self.q.len;
+            let queued = |a: &[[f64; LANES_BATCH]; 3]| a.map(|c| c[..n].to_vec());
+            format!(
+                "{:?} {:?} {:?}",
+                queued(&self.f),
+                queued(&self.ncf),
+                queued(&self.psi)
+            )
         }
     }
 
