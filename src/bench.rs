@@ -40,6 +40,18 @@ impl Measure {
     pub fn rate(&self) -> f64 {
         self.particle_steps / self.wall_s.max(1e-9)
     }
+
+    /// This run followed by `next` (a later slice of the same scene): the sums of their steps,
+    /// wall times and particle-steps, and `next`'s grains at the end.
+    pub fn then(self, next: Measure) -> Measure {
+        Measure {
+            grains: next.grains,
+            steps: self.steps + next.steps,
+            steps_taken: self.steps_taken + next.steps_taken,
+            wall_s: self.wall_s + next.wall_s,
+            particle_steps: self.particle_steps + next.particle_steps,
+        }
+    }
 }
 
 /// The 2D scene config of a benchmark: table width `width`, feed interval `interval`.
@@ -385,15 +397,31 @@ struct Row {
     ours: Measure,
     lammps_rate: f64,
     lammps_wall: f64,
+    /// The slices' own ratios (see [`interleave`]); empty for a row that reuses another's
+    /// LAMMPS measurement.
+    slice_ratios: Vec<f64>,
     note: &'static str,
 }
 
 fn print_row(r: &Row) -> f64 {
     let lammps_time = r.ours.particle_steps / r.lammps_rate;
     let ratio = r.ours.rate() / r.lammps_rate;
+    let slices = match r.slice_ratios.len() {
+        0 => String::new(),
+        n => {
+            let lo = r.slice_ratios.iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = r
+                .slice_ratios
+                .iter()
+                .cloned()
+                .fold(f64::NEG_INFINITY, f64::max);
+            format!(" over {n} alternating slices (each {lo:.2}-{hi:.2})")
+        }
+    };
     println!(
         "{}: grains={} steps={} (integrated {}) wall={:.2}s particle-steps/s={:.3e} | lammps: \
-         particle-steps/s={:.3e} (measured over {:.1}s), time for the same work={:.1}s | ratio={:.2} | {}",
+         particle-steps/s={:.3e} (measured over {:.1}s), time for the same work={:.1}s | \
+         ratio={:.2}{slices} | {}",
         r.name,
         r.ours.grains,
         r.ours.steps,
@@ -407,6 +435,71 @@ fn print_row(r: &Row) -> f64 {
         r.note
     );
     ratio
+}
+
+/// How many slices a goal scene's timed run is cut into ([`interleave`]): `$BENCH_SLICES`,
+/// default 8 (at least 1).
+fn slices() -> usize {
+    std::env::var("BENCH_SLICES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(8usize)
+        .max(1)
+}
+
+/// Our timed run and LAMMPS's, each cut into the same number of slices and run alternately.
+struct Paired {
+    /// Our slices, summed.
+    ours: Measure,
+    /// LAMMPS's loop times, summed [s].
+    lammps_wall: f64,
+    /// LAMMPS's particle-steps, summed.
+    lammps_work: f64,
+    /// Each slice's ratio: our rate over LAMMPS's.
+    slice_ratios: Vec<f64>,
+}
+
+impl Paired {
+    /// LAMMPS's particle-steps per second over its slices.
+    fn lammps_rate(&self) -> f64 {
+        self.lammps_work / self.lammps_wall.max(1e-9)
+    }
+}
+
+/// Times `slices` slices of our run (`ours(s)`, slice s of the same continuing run) and as many
+/// of LAMMPS's (`lammps()`: loop time [s] and particle-steps of one LAMMPS process), in the
+/// order ours, LAMMPS; LAMMPS, ours; ours, LAMMPS; ... so that both programs are timed within
+/// seconds of each other throughout. This machine's speed changes by up to 2x within minutes,
+/// in both programs alike: one block of each, minutes apart, put such a change into the ratio
+/// (`reports/perf-notes.md`, 2026-12-24); interleaved, each program's sum samples the same
+/// phases.
+fn interleave(
+    slices: usize,
+    mut ours: impl FnMut(usize) -> Result<Measure, Box<dyn std::error::Error>>,
+    mut lammps: impl FnMut() -> Result<(f64, f64), Box<dyn std::error::Error>>,
+) -> Result<Paired, Box<dyn std::error::Error>> {
+    let mut paired = Paired {
+        ours: Measure::default(),
+        lammps_wall: 0.0,
+        lammps_work: 0.0,
+        slice_ratios: Vec::with_capacity(slices),
+    };
+    for s in 0..slices {
+        let (mine, (lt, work)) = if s % 2 == 0 {
+            let mine = ours(s)?;
+            (mine, lammps()?)
+        } else {
+            let theirs = lammps()?;
+            (ours(s)?, theirs)
+        };
+        paired
+            .slice_ratios
+            .push(mine.rate() / (work / lt.max(1e-9)));
+        paired.ours = paired.ours.then(mine);
+        paired.lammps_wall += lt;
+        paired.lammps_work += work;
+    }
+    Ok(paired)
 }
 
 /// The folder of cached bench states: `$SANDPILE_STATE_DIR`, else `state/`.
@@ -503,22 +596,35 @@ fn measure_all() -> Result<Vec<Row>, Box<dyn std::error::Error>> {
         return Err("lmp (LAMMPS) not found: run scripts/bench.sh, which installs it".into());
     }
     let mut rows = Vec::new();
+    // Each goal scene's run is cut into slices, ours and LAMMPS's alternating ([`interleave`]):
+    // ours one continuing run, LAMMPS a process per slice, each from the same state (a slice of
+    // LAMMPS is the first part of one long run; its cost per particle-step does not depend on
+    // where the run is).
     // 2D flow: w = 80 fed at T = 2 after 100 time units of feeding; sleeping off (the kernel's own
-    // speed). LAMMPS runs the same grains for the same steps without feeding.
+    // speed). LAMMPS runs the same grains for as many steps without feeding.
     {
         let cfg = config_2d(80.0, 2.0);
         let base = warmed_scene_2d(&cfg, 100.0, &cache_dir())?;
         let duration = 40.0 * k;
-        let steps = (duration / base.world.dt).round() as u64;
+        let n = slices();
+        let slice = duration / n as f64;
+        let steps = (slice / base.world.dt).round().max(1.0) as u64;
         let mut scene = SceneState::capture(&base, &cfg).restore();
-        let ours = time_run(&mut scene, duration)?;
-        let (lt, n0, n1) = run_lammps_2d(&base, steps, &dir.join("flow"))?;
-        let lammps_rate = 0.5 * (n0 + n1) as f64 * steps as f64 / lt;
+        let flow = interleave(
+            n,
+            |_| Ok(time_run(&mut scene, slice)?),
+            || {
+                let (lt, n0, n1) = run_lammps_2d(&base, steps, &dir.join("flow"))?;
+                Ok((lt, 0.5 * (n0 + n1) as f64 * steps as f64))
+            },
+        )?;
+        let (lammps_rate, lammps_wall) = (flow.lammps_rate(), flow.lammps_wall);
         rows.push(Row {
             name: "2d_flow",
-            ours,
+            ours: flow.ours,
             lammps_rate,
-            lammps_wall: lt,
+            lammps_wall,
+            slice_ratios: flow.slice_ratios,
             note: "w=80, T=2, sleep off; ours fed, LAMMPS unfed from the same state (feeding not matched)",
         });
         let mut sleepy = SceneState::capture(&base, &cfg).restore();
@@ -528,18 +634,23 @@ fn measure_all() -> Result<Vec<Row>, Box<dyn std::error::Error>> {
             name: "2d_flow_sleep",
             ours,
             lammps_rate,
-            lammps_wall: lt,
+            lammps_wall,
+            slice_ratios: Vec::new(),
             note: "the same with sleeping on (default thresholds)",
         });
     }
     // 2D rest: w = 80 fed at T = 80, sleeping on, 4 feed periods from a pile settled after 400
-    // time units of feeding at T = 80, after one untimed period. Time-to-solution: LAMMPS's speed
-    // measured on the same grains over a shorter run (its cost per particle-step does not depend
-    // on motion), scaled to the same work.
+    // time units of feeding at T = 80, after one untimed period; a slice is a whole number of
+    // periods where the run has as many. Time-to-solution: LAMMPS's speed measured on the same
+    // grains over a shorter run (its cost per particle-step does not depend on motion), scaled to
+    // the same work.
     {
         let cfg = config_2d(80.0, 80.0);
         let base = warmed_scene_2d(&cfg, 400.0, &cache_dir())?;
         let duration = 320.0 * k;
+        let periods = (duration / cfg.feed_interval).floor() as usize;
+        let n = slices().min(periods).max(1);
+        let slice = duration / n as f64;
         let mut scene = SceneState::capture(&base, &cfg).restore();
         scene.world.set_sleep(sleeping(false));
         // A restored state has no contact counts and no sleepers: its first feed sees no pile
@@ -547,35 +658,50 @@ fn measure_all() -> Result<Vec<Row>, Box<dyn std::error::Error>> {
         // awake, which made the first timed period about half as long as the others
         // (`examples/rest_awake.rs`). One period untimed first, so that the timed ones are alike.
         time_run(&mut scene, cfg.feed_interval)?;
-        let ours = time_run(&mut scene, duration)?;
-        let steps = ((20.0 * k) / base.world.dt).round() as u64;
-        let (lt, n0, n1) = run_lammps_2d(&base, steps, &dir.join("rest"))?;
-        let lammps_rate = 0.5 * (n0 + n1) as f64 * steps as f64 / lt;
+        let steps = ((20.0 * k / n as f64) / base.world.dt).round().max(1.0) as u64;
+        let rest = interleave(
+            n,
+            |_| Ok(time_run(&mut scene, slice)?),
+            || {
+                let (lt, n0, n1) = run_lammps_2d(&base, steps, &dir.join("rest"))?;
+                Ok((lt, 0.5 * (n0 + n1) as f64 * steps as f64))
+            },
+        )?;
         rows.push(Row {
             name: "2d_rest",
-            ours,
-            lammps_rate,
-            lammps_wall: lt,
+            ours: rest.ours,
+            lammps_rate: rest.lammps_rate(),
+            lammps_wall: rest.lammps_wall,
+            slice_ratios: rest.slice_ratios,
             note: "w=80, T=80, sleep on, 320 time units after 80 untimed; ratio = LAMMPS time / our time for the same run",
         });
     }
     // 3D flow: w = 30 fed at T = 2 (the 3D figures' pile) after 20 time units of feeding from
     // the shared prepared pile; sleeping and freezing off. LAMMPS runs the same grains (the rim
-    // grains frozen, the table a plane wall) for the same steps without feeding.
+    // grains frozen, the table a plane wall) for as many steps without feeding.
     {
         let cfg = config_3d(30.0, 2.0)?;
         let base = warmed_scene::<D3>(&cfg, 20.0, &cache_dir())?;
         let duration = 10.0 * k;
-        let steps = (duration / base.world.dt).round() as u64;
+        let n = slices();
+        let slice = duration / n as f64;
+        let steps = (slice / base.world.dt).round().max(1.0) as u64;
         let mut scene = SceneState::capture(&base, &cfg).restore();
-        let ours = time_run(&mut scene, duration)?;
-        let (lt, n0, n1) = run_lammps_3d(&base, steps, &dir.join("flow3d"))?;
-        let lammps_rate = 0.5 * (n0 + n1) as f64 * steps as f64 / lt;
+        let flow = interleave(
+            n,
+            |_| Ok(time_run(&mut scene, slice)?),
+            || {
+                let (lt, n0, n1) = run_lammps_3d(&base, steps, &dir.join("flow3d"))?;
+                Ok((lt, 0.5 * (n0 + n1) as f64 * steps as f64))
+            },
+        )?;
+        let (lammps_rate, lammps_wall) = (flow.lammps_rate(), flow.lammps_wall);
         rows.push(Row {
             name: "3d_flow",
-            ours,
+            ours: flow.ours,
             lammps_rate,
-            lammps_wall: lt,
+            lammps_wall,
+            slice_ratios: flow.slice_ratios,
             note:
                 "w=30, H=30, T=2, sleep and freeze off; ours fed, LAMMPS unfed from the same state",
         });
@@ -586,7 +712,8 @@ fn measure_all() -> Result<Vec<Row>, Box<dyn std::error::Error>> {
             name: "3d_flow_freeze",
             ours,
             lammps_rate,
-            lammps_wall: lt,
+            lammps_wall,
+            slice_ratios: Vec::new(),
             note: "the same with sleeping and freezing on (the 3D experiments' setting), 10 time \
                    units after 30 untimed; ratio = LAMMPS time / our time for the same run",
         });
@@ -932,5 +1059,57 @@ mod tests {
     fn goal_line_picks_the_goal_rows() {
         let line = goal_line("bench", &[5.016, 3.0, 32.34, 3.174, 5.4]);
         assert_eq!(line, "bench: 2d_flow=5.02 2d_rest=32.3 3d_flow=3.17");
+    }
+
+    /// `interleave` runs the two programs' slices in the order o l, l o, o l, ... (each program's
+    /// s-th slice next to the other's), hands our closure the slice index, and sums each
+    /// program's work and time: the row's ratio is (sum of our work / sum of our time) over
+    /// (sum of LAMMPS's work / sum of its time), and each slice's ratio is its own rates'.
+    #[test]
+    fn interleave_alternates_and_sums_each_program() {
+        let order = std::cell::RefCell::new(String::new());
+        let paired = interleave(
+            3,
+            |s| {
+                order.borrow_mut().push_str(&format!("o{s} "));
+                Ok(Measure {
+                    grains: 10 + s,
+                    steps: 100,
+                    steps_taken: 50,
+                    wall_s: 1.0 + s as f64,
+                    particle_steps: 1000.0,
+                })
+            },
+            || {
+                order.borrow_mut().push_str("l ");
+                Ok((2.0, 500.0))
+            },
+        )
+        .expect("no slice fails");
+        assert_eq!(order.into_inner(), "o0 l l o1 o2 l ");
+        let m = paired.ours;
+        assert_eq!((m.grains, m.steps, m.steps_taken), (12, 300, 150));
+        assert_eq!((m.wall_s, m.particle_steps), (6.0, 3000.0));
+        assert_eq!((paired.lammps_wall, paired.lammps_work), (6.0, 1500.0));
+        assert_eq!(paired.lammps_rate(), 250.0);
+        // Our rates 1000, 500, 333.3 over LAMMPS's 250.
+        let want = [4.0, 2.0, 1000.0 / 3.0 / 250.0];
+        for (got, want) in paired.slice_ratios.iter().zip(want) {
+            assert!((got - want).abs() <= 1e-12 * want, "{got} != {want}");
+        }
+        assert_eq!(paired.slice_ratios.len(), 3);
+    }
+
+    /// A slice that fails ends the measurement with its error.
+    #[test]
+    fn interleave_passes_a_failing_slice_on() {
+        let err = interleave(
+            4,
+            |_| Ok(Measure::default()),
+            || Err("lmp failed: no such file".into()),
+        )
+        .err()
+        .expect("the LAMMPS slice fails");
+        assert_eq!(err.to_string(), "lmp failed: no such file");
     }
 }
