@@ -1,10 +1,11 @@
 #!/bin/sh
 # make bench: our engine against LAMMPS on the standard scenes (see src/bench.rs).
 # Installs Debian's lammps package if `lmp` is missing. BENCH_REPEATS=5 runs every scene five
-# times and ends with the medians of the goal ratios. BENCH_SCALE=0.25 shortens every run
+# times and ends with the medians of the goal ratios. Each goal scene's run is cut into slices,
+# ours and LAMMPS's alternating (BENCH_SLICES, default 8). BENCH_SCALE=0.25 shortens every run
 # (scenes: 2d_flow, 2d_flow_sleep, 2d_rest, 3d_flow; the first run also prepares and caches the
-# warmed states in $SANDPILE_STATE_DIR or state/, the 3D pile about
-# 10 min of one core if no other experiment has made it).
+# warmed states in $SANDPILE_STATE_DIR or state/: on a fresh machine on 2026-12-24 the 3D pile
+# took 85 s of one core and the 2D ones 17 s).
 set -e
 cd "$(dirname "$0")/.."
 if ! command -v lmp >/dev/null 2>&1; then
