@@ -409,12 +409,7 @@ fn print_row(r: &Row) -> f64 {
     let slices = match r.slice_ratios.len() {
         0 => String::new(),
         n => {
-            let lo = r.slice_ratios.iter().cloned().fold(f64::INFINITY, f64::min);
-            let hi = r
-                .slice_ratios
-                .iter()
-                .cloned()
-                .fold(f64::NEG_INFINITY, f64::max);
+            let (lo, hi) = range(&r.slice_ratios);
             format!(" over {n} alternating slices (each {lo:.2}-{hi:.2})")
         }
     };
@@ -469,10 +464,10 @@ impl Paired {
 /// Times `slices` slices of our run (`ours(s)`, slice s of the same continuing run) and as many
 /// of LAMMPS's (`lammps()`: loop time [s] and particle-steps of one LAMMPS process), in the
 /// order ours, LAMMPS; LAMMPS, ours; ours, LAMMPS; ... so that both programs are timed within
-/// seconds of each other throughout. This machine's speed changes by up to 2x within minutes,
-/// in both programs alike: one block of each, minutes apart, put such a change into the ratio
-/// (`reports/perf-notes.md`, 2026-12-24); interleaved, each program's sum samples the same
-/// phases.
+/// seconds of each other throughout. This machine's speed changes by up to 2x within minutes:
+/// one block of each, minutes apart, put such a change into the ratio (`reports/perf-notes.md`,
+/// 2026-12-24); interleaved, each program's sum samples the same minutes. (The slices' own
+/// ratios still spread widely: the two programs' speeds do not change alike.)
 fn interleave(
     slices: usize,
     mut ours: impl FnMut(usize) -> Result<Measure, Box<dyn std::error::Error>>,
@@ -500,6 +495,34 @@ fn interleave(
         paired.lammps_work += work;
     }
     Ok(paired)
+}
+
+/// [`interleave`] of one scene: `n` slices of `slice` [sqrt(d/g)] of `scene`'s continuing run,
+/// and as many LAMMPS processes of `steps` steps each (`lammps(steps)`: the loop time [s] and
+/// the mobile atom counts at the start and the end, as [`run_lammps_2d`] and [`run_lammps_3d`]
+/// give; its work is their mean times the steps).
+fn interleave_scene<D: Dim>(
+    n: usize,
+    scene: &mut Scene<D>,
+    slice: f64,
+    steps: u64,
+    mut lammps: impl FnMut(u64) -> Result<(f64, usize, usize), Box<dyn std::error::Error>>,
+) -> Result<Paired, Box<dyn std::error::Error>> {
+    interleave(
+        n,
+        |_| Ok(time_run(scene, slice)?),
+        || {
+            let (lt, n0, n1) = lammps(steps)?;
+            Ok((lt, 0.5 * (n0 + n1) as f64 * steps as f64))
+        },
+    )
+}
+
+/// The smallest and the largest of `v` (+inf and -inf for none).
+fn range(v: &[f64]) -> (f64, f64) {
+    let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    (lo, hi)
 }
 
 /// The folder of cached bench states: `$SANDPILE_STATE_DIR`, else `state/`.
@@ -543,9 +566,7 @@ pub fn run_repeated(repeats: usize) -> Result<(), Box<dyn std::error::Error>> {
     }
     let column = |c: usize| -> Vec<f64> { runs.iter().map(|run| run[c]).collect() };
     let spread = |c: usize| {
-        let v = column(c);
-        let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
-        let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let (lo, hi) = range(&column(c));
         format!("{lo:.2}-{hi:.2}")
     };
     println!(
@@ -610,14 +631,9 @@ fn measure_all() -> Result<Vec<Row>, Box<dyn std::error::Error>> {
         let slice = duration / n as f64;
         let steps = (slice / base.world.dt).round().max(1.0) as u64;
         let mut scene = SceneState::capture(&base, &cfg).restore();
-        let flow = interleave(
-            n,
-            |_| Ok(time_run(&mut scene, slice)?),
-            || {
-                let (lt, n0, n1) = run_lammps_2d(&base, steps, &dir.join("flow"))?;
-                Ok((lt, 0.5 * (n0 + n1) as f64 * steps as f64))
-            },
-        )?;
+        let flow = interleave_scene(n, &mut scene, slice, steps, |steps| {
+            run_lammps_2d(&base, steps, &dir.join("flow"))
+        })?;
         let (lammps_rate, lammps_wall) = (flow.lammps_rate(), flow.lammps_wall);
         rows.push(Row {
             name: "2d_flow",
@@ -659,14 +675,9 @@ fn measure_all() -> Result<Vec<Row>, Box<dyn std::error::Error>> {
         // (`examples/rest_awake.rs`). One period untimed first, so that the timed ones are alike.
         time_run(&mut scene, cfg.feed_interval)?;
         let steps = ((20.0 * k / n as f64) / base.world.dt).round().max(1.0) as u64;
-        let rest = interleave(
-            n,
-            |_| Ok(time_run(&mut scene, slice)?),
-            || {
-                let (lt, n0, n1) = run_lammps_2d(&base, steps, &dir.join("rest"))?;
-                Ok((lt, 0.5 * (n0 + n1) as f64 * steps as f64))
-            },
-        )?;
+        let rest = interleave_scene(n, &mut scene, slice, steps, |steps| {
+            run_lammps_2d(&base, steps, &dir.join("rest"))
+        })?;
         rows.push(Row {
             name: "2d_rest",
             ours: rest.ours,
@@ -687,14 +698,9 @@ fn measure_all() -> Result<Vec<Row>, Box<dyn std::error::Error>> {
         let slice = duration / n as f64;
         let steps = (slice / base.world.dt).round().max(1.0) as u64;
         let mut scene = SceneState::capture(&base, &cfg).restore();
-        let flow = interleave(
-            n,
-            |_| Ok(time_run(&mut scene, slice)?),
-            || {
-                let (lt, n0, n1) = run_lammps_3d(&base, steps, &dir.join("flow3d"))?;
-                Ok((lt, 0.5 * (n0 + n1) as f64 * steps as f64))
-            },
-        )?;
+        let flow = interleave_scene(n, &mut scene, slice, steps, |steps| {
+            run_lammps_3d(&base, steps, &dir.join("flow3d"))
+        })?;
         let (lammps_rate, lammps_wall) = (flow.lammps_rate(), flow.lammps_wall);
         rows.push(Row {
             name: "3d_flow",
@@ -1098,6 +1104,13 @@ mod tests {
             assert!((got - want).abs() <= 1e-12 * want, "{got} != {want}");
         }
         assert_eq!(paired.slice_ratios.len(), 3);
+    }
+
+    /// The range of a list is its smallest and largest value, whatever the order.
+    #[test]
+    fn range_is_the_smallest_and_largest() {
+        assert_eq!(range(&[3.02, 2.56, 3.22, 2.98]), (2.56, 3.22));
+        assert_eq!(range(&[4.0]), (4.0, 4.0));
     }
 
     /// A slice that fails ends the measurement with its error.
