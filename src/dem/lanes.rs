@@ -33,7 +33,7 @@ const _: () = assert!(LANES_BATCH <= 64, "Queue::evaluated holds one bit per lan
 /// ([`Queue::lanes_run`]): four binary64 (AVX's register) for the SSE2 and AVX copies, eight
 /// (AVX-512's) for the AVX-512 copy. Eight for all would compute up to four idle lanes per
 /// batch in the AVX copy; four in the AVX-512 copy leaves a batch of 8k + 4 lanes a masked
-/// epilogue (measured: the 3D pass 1.02x faster with eight, 2D unchanged).
+/// epilogue (measured: the 3D pass 1.01-1.02x faster with eight, 2D unchanged).
 const LANE_GROUP: usize = 4;
 const LANE_GROUP_AVX512: usize = 8;
 const _: () = assert!(LANES_BATCH.is_multiple_of(LANE_GROUP));
