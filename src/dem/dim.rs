@@ -66,10 +66,11 @@ impl Linear for f64 {
 }
 
 macro_rules! vector_type {
-    ($name:ident, $n:expr, $($c:ident),+) => {
+    ($name:ident, $n:expr, $(#[$attr:meta])* $($c:ident),+) => {
         /// A vector of the engine's space, components in units of d (positions), sqrt(g d)
         /// (velocities) or m g (forces) depending on use.
         #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+        $(#[$attr])*
         pub struct $name { $(pub $c: f64),+ }
 
         impl $name {
@@ -115,7 +116,21 @@ macro_rules! vector_type {
 }
 
 vector_type!(Vec2, 2, x, y);
-vector_type!(Vec3, 3, x, y, z);
+// A `Vec3` is aligned to 32 bytes (its size becomes 32: 8 bytes of padding that nothing reads),
+// so that no grain's position, velocity or force straddles two cache lines and the compiler may
+// load one in a single 32-byte access. The arithmetic is the same, so are the bits; the 3D step
+// ran about 1.02x faster in pinned rounds (1.00-1.04x over five sets, reports/perf-notes.md). An
+// explicit fourth lane, so that every operation is one packed instruction, measured no better,
+// and an unaligned copy of the type for the contact histories (`PairState` is now 64 bytes, not
+// 32) was slower (0.96-0.97x).
+vector_type!(
+    Vec3,
+    3,
+    #[repr(C, align(32))]
+    x,
+    y,
+    z
+);
 
 impl Vec3 {
     /// Cross product a x b.
