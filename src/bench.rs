@@ -930,6 +930,27 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
         return Ok(());
     }
+    if args.first().map(String::as_str) == Some("profile-build3d") {
+        // The neighbour build alone, on the bench's warmed 3D pile (its slots unchanged since the
+        // last build, as in nearly every build of a run).
+        let builds: u64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(100);
+        let cfg = config_3d(30.0, 2.0)?;
+        let mut scene = warmed_scene::<D3>(&cfg, 20.0, &cache_dir())?;
+        scene.advance(1);
+        let w = &mut scene.world;
+        let start = Instant::now();
+        for _ in 0..builds {
+            w.neighbors.build(&w.grains);
+        }
+        let wall_s = start.elapsed().as_secs_f64();
+        println!(
+            "profile-build3d: grains={} builds={builds} wall={wall_s:.3}s per_build={:.1}us pairs={}",
+            w.grains.len(),
+            wall_s / builds as f64 * 1e6,
+            w.neighbors.len()
+        );
+        return Ok(());
+    }
     if args.first().map(String::as_str) == Some("profile3d-freeze") {
         let duration: f64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(10.0);
         let cfg = config_3d(30.0, 2.0)?;
@@ -985,7 +1006,8 @@ pub fn main() -> Result<(), Box<dyn std::error::Error>> {
         return rest_variants(num(1, "TIME")?, num(2, "WAKE_FORCE")?, repeats);
     }
     Err(
-        "usage: bench [repeat REPEATS | profile STEPS | profile3d STEPS | profile3d-freeze DURATION | \
+        "usage: bench [repeat REPEATS | profile STEPS | profile3d STEPS | profile-build3d BUILDS | \
+         profile3d-freeze DURATION | \
          profile-rest DURATION | fingerprint | \
          locality [REPEATS] | rest-variants TIME WAKE_FORCE [REPEATS]]"
             .into(),

@@ -9,7 +9,9 @@
 //! Each pair carries its contact state ([`PairState`]: the tangential displacement and whether it
 //! touched at the last evaluation). A rebuild carries the state of every touching pair over to
 //! the new list by the grains' stable ids, so contact history survives rebuilds, removals and
-//! reordering of the grain arrays. The list knows nothing of the contact law.
+//! reordering of the grain arrays (when no slot changed, as in nearly every rebuild, the ids are
+//! the slots, and each row takes its histories from its old self without a map). The list knows
+//! nothing of the contact law.
 
 use super::dim::{Dim, Linear};
 use super::grain::Grains;
@@ -91,11 +93,23 @@ pub struct NeighborList<D: Dim> {
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
     cell_items: Vec<u32>,
+    /// The positions [d], radii [d] and fixed flags of `cell_items`' grains, in its order: a
+    /// build reads each cell run's candidates from contiguous memory.
+    cell_x: Vec<D::Vector>,
+    cell_r: Vec<f64>,
+    cell_fixed: Vec<bool>,
     carry: CarryMap<D::Tangent>,
     fill: Vec<u32>,
     row: Vec<u32>,
     /// A row's partners not touching at the build, while the touching ones are listed.
     apart: Vec<u32>,
+    /// The previous list's rows, partners and states while a build with unchanged slots reads
+    /// them (empty otherwise: spare buffers).
+    old_start: Vec<u32>,
+    old_partner: Vec<u32>,
+    old_state: Vec<PairState<D>>,
+    /// One old row's touching pairs (partner slot, Psi), ascending by slot.
+    old_row: Vec<(u32, D::Tangent)>,
 }
 
 impl<D: Dim> NeighborList<D> {
@@ -115,10 +129,17 @@ impl<D: Dim> NeighborList<D> {
             cell_of: Vec::new(),
             cell_start: Vec::new(),
             cell_items: Vec::new(),
+            cell_x: Vec::new(),
+            cell_r: Vec::new(),
+            cell_fixed: Vec::new(),
             carry: CarryMap::default(),
             fill: Vec::new(),
             row: Vec::new(),
             apart: Vec::new(),
+            old_start: Vec::new(),
+            old_partner: Vec::new(),
+            old_state: Vec::new(),
+            old_row: Vec::new(),
         }
     }
 
@@ -208,9 +229,21 @@ impl<D: Dim> NeighborList<D> {
     }
 
     /// Rebuilds the list for the current grains, carrying touching pairs' state over by id.
+    ///
+    /// When every slot holds the grain it held at the last build (nearly every build: only a
+    /// feed, a removal or a sort changes the slots), a pair's id key is its slot pair, so each row
+    /// takes its histories from the old list's same row by a merge of the two sorted partner
+    /// lists, with no map. Otherwise the touching pairs go through a map keyed by id. Both give
+    /// the same list.
     pub fn build(&mut self, grains: &Grains<D>) {
-        // Remember the touching pairs of the old list, by id.
-        if self.builds > 0 {
+        let same_slots = self.builds > 0 && self.id_at_build == grains.id;
+        if same_slots {
+            self.carry.clear();
+            std::mem::swap(&mut self.start, &mut self.old_start);
+            std::mem::swap(&mut self.partner, &mut self.old_partner);
+            std::mem::swap(&mut self.state, &mut self.old_state);
+        } else if self.builds > 0 {
+            // Remember the touching pairs of the old list, by id.
             self.carry.clear();
             for i in 0..self.start.len() - 1 {
                 for k in self.start[i] as usize..self.start[i + 1] as usize {
@@ -283,8 +316,24 @@ impl<D: Dim> NeighborList<D> {
             self.fill[c] += 1;
         }
 
-        // Pairs: for each grain, the 3^D surrounding cells, partners of larger slot.
+        self.cell_x.clear();
+        self.cell_r.clear();
+        self.cell_fixed.clear();
+        for &j in &self.cell_items {
+            let j = j as usize;
+            self.cell_x.push(grains.x[j]);
+            self.cell_r.push(grains.r[j]);
+            self.cell_fixed.push(grains.is_fixed(j));
+        }
+
+        // Pairs: for each grain, the 3^D surrounding cells, partners of larger slot. The cells
+        // cx - 1..=cx + 1 of a (cy, cz) are consecutive in the flat order, so their grains are one
+        // run of `cell_items`: 3^(D-1) runs, each tested without a branch per candidate (whether
+        // it is a later slot, not fixed with a fixed grain, and within reach), kept by a store
+        // that always happens and a length that grows by the test's outcome.
         let mut row = std::mem::take(&mut self.row);
+        row.clear();
+        row.resize(n, 0);
         let span = |c: usize, k: usize| -> (usize, usize) {
             if k >= D::D {
                 (0, 0)
@@ -292,43 +341,78 @@ impl<D: Dim> NeighborList<D> {
                 (c.saturating_sub(1), (c + 1).min(dims[k] - 1))
             }
         };
+        let (cell_items, cell_x, cell_r, cell_fixed) = (
+            &self.cell_items[..n],
+            &self.cell_x[..n],
+            &self.cell_r[..n],
+            &self.cell_fixed[..n],
+        );
         for i in 0..n {
-            row.clear();
-            let ci = cell_coord(grains.x[i]);
+            let xi = grains.x[i];
+            let ri = grains.r[i];
+            let ci = cell_coord(xi);
             let fixed_i = grains.is_fixed(i);
             let (x0, x1) = span(ci[0], 0);
             let (y0, y1) = span(ci[1], 1);
             let (z0, z1) = span(ci[2], 2);
+            let mut len = 0;
             for cz in z0..=z1 {
                 for cy in y0..=y1 {
-                    for cx in x0..=x1 {
-                        let c = flat([cx, cy, cz]);
-                        for &j in &self.cell_items
-                            [self.cell_start[c] as usize..self.cell_start[c + 1] as usize]
-                        {
-                            let j_us = j as usize;
-                            if j_us <= i || (fixed_i && grains.is_fixed(j_us)) {
-                                continue;
-                            }
-                            let reach = grains.r[i] + grains.r[j_us] + self.skin;
-                            if (grains.x[j_us] - grains.x[i]).norm2() < reach * reach {
-                                row.push(j);
-                            }
-                        }
+                    let run = self.cell_start[flat([x0, cy, cz])] as usize
+                        ..self.cell_start[flat([x1, cy, cz]) + 1] as usize;
+                    for t in run {
+                        let j = cell_items[t];
+                        let reach = ri + cell_r[t] + self.skin;
+                        let near = (cell_x[t] - xi).norm2() < reach * reach;
+                        let keep = (j as usize > i) & !(fixed_i & cell_fixed[t]) & near;
+                        // A row holds at most n - 1 partners, so `len` < n here.
+                        row[len] = j;
+                        len += keep as usize;
                     }
                 }
             }
+            let row = &mut row[..len];
             row.sort_unstable();
+            if same_slots {
+                self.old_row.clear();
+                let old = self.old_start[i] as usize..self.old_start[i + 1] as usize;
+                for (&j, state) in self.old_partner[old.clone()]
+                    .iter()
+                    .zip(&self.old_state[old])
+                {
+                    if state.touching {
+                        self.old_row.push((j, state.psi));
+                    }
+                }
+                // The row's two runs, each ascending (a few pairs).
+                self.old_row.sort_unstable_by_key(|e| e.0);
+            }
             // In 3D the touching partners first, then the others (see the type's doc), each run
             // in slot order; in 2D one run.
             self.apart.clear();
-            for &j in &row {
-                match self.carry.get(&key(grains.id[i], grains.id[j as usize])) {
+            let mut next_old = 0;
+            for &j in row.iter() {
+                let carried = if same_slots {
+                    // Old touching partners no longer listed are passed over (as the map drops
+                    // them).
+                    while self.old_row.get(next_old).is_some_and(|e| e.0 < j) {
+                        next_old += 1;
+                    }
+                    match self.old_row.get(next_old) {
+                        Some(&(o, psi)) if o == j => Some(psi),
+                        _ => None,
+                    }
+                } else {
+                    self.carry
+                        .get(&key(grains.id[i], grains.id[j as usize]))
+                        .copied()
+                };
+                match carried {
                     None if D::D == 3 => self.apart.push(j),
                     psi => {
                         self.partner.push(j);
                         self.state.push(match psi {
-                            Some(&psi) => PairState {
+                            Some(psi) => PairState {
                                 psi,
                                 touching: true,
                             },
@@ -343,6 +427,9 @@ impl<D: Dim> NeighborList<D> {
             self.start.push(self.partner.len() as u32);
         }
         self.row = row;
+        self.old_start.clear();
+        self.old_partner.clear();
+        self.old_state.clear();
         self.finish(grains);
     }
 
@@ -421,11 +508,8 @@ mod tests {
         out
     }
 
-    /// The cell-list build finds exactly the pairs an O(N^2) scan finds (2D and 3D, with fixed
-    /// grains, whose mutual pairs are left out).
-    #[test]
-    fn cell_build_equals_brute_force() {
-        let mut rng = ChaCha8Rng::seed_from_u64(7);
+    /// 400 grains of diameter 0.8..1 placed at random in 2D and in 3D, every tenth fixed.
+    fn random_grains(rng: &mut ChaCha8Rng) -> (Grains<D2>, Grains<D3>) {
         let mut g2: Grains<D2> = Grains::default();
         let mut g3: Grains<D3> = Grains::default();
         for k in 0..400 {
@@ -448,6 +532,14 @@ mod tests {
                 fixed,
             );
         }
+        (g2, g3)
+    }
+
+    /// The cell-list build finds exactly the pairs an O(N^2) scan finds (2D and 3D, with fixed
+    /// grains, whose mutual pairs are left out).
+    #[test]
+    fn cell_build_equals_brute_force() {
+        let (g2, g3) = random_grains(&mut ChaCha8Rng::seed_from_u64(7));
         let mut n2 = NeighborList::<D2>::new(0.3);
         n2.build(&g2);
         assert_eq!(listed(&n2), brute(&g2, 0.3));
@@ -471,6 +563,48 @@ mod tests {
         nl.build(g);
         assert_eq!(nl.touching(), touching_before);
         nl
+    }
+
+    /// A rebuild with every slot unchanged takes the histories from the old list's rows; it must
+    /// give the list the id map gives (a fresh list preloaded with the old one's touching pairs):
+    /// the same rows, runs, partners, Psi and flags, also when grains moved so far that some
+    /// touching pairs leave the list (2D and 3D, with fixed grains).
+    #[test]
+    fn rebuild_in_place_equals_rebuild_by_id() {
+        fn check<D: Dim>(mut g: Grains<D>, rng: &mut ChaCha8Rng, psi: impl Fn(f64) -> D::Tangent) {
+            let mut nl = NeighborList::<D>::new(0.3);
+            nl.build(&g);
+            for k in 0..nl.len() {
+                nl.state[k] = PairState {
+                    psi: psi(rng.random_range(-0.1..0.1)),
+                    touching: rng.random_bool(0.5),
+                };
+            }
+            for i in 0..g.len() {
+                if !g.is_fixed(i) {
+                    let c: Vec<f64> = (0..D::D).map(|_| rng.random_range(-0.4..0.4)).collect();
+                    g.x[i] += D::from_slice(&c);
+                }
+            }
+            let mut by_id = NeighborList::<D>::new(0.3);
+            by_id.preload(&nl.touching());
+            by_id.build(&g);
+            let pairs_before = listed(&nl);
+            nl.build(&g);
+            assert_ne!(listed(&nl), pairs_before, "no pair left or joined the list");
+            assert!(nl.state.iter().filter(|s| s.touching).count() > 100);
+            let states = |l: &NeighborList<D>| -> Vec<(D::Tangent, bool)> {
+                l.state.iter().map(|s| (s.psi, s.touching)).collect()
+            };
+            assert_eq!(
+                (&nl.start, &nl.mid, &nl.partner, states(&nl)),
+                (&by_id.start, &by_id.mid, &by_id.partner, states(&by_id))
+            );
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(19);
+        let (g2, g3) = random_grains(&mut rng);
+        check(g2, &mut rng, |a| a);
+        check(g3, &mut rng, |a| Vec3::new(a, -0.5 * a, 2.0 * a));
     }
 
     /// A 3D row is two runs, each ascending by partner slot: the pairs carried as touching, then
