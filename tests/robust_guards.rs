@@ -2,10 +2,10 @@
 //! time, overlap, speed, dt, and the dt that would resolve it), no NaN reaches any file, and the
 //! last good checkpoint stays and resumes to the same stop.
 
-use sandpile::dem::dim::{Linear, Vec2};
+use sandpile::dem::dim::{Dim, Linear, Vec2};
 use sandpile::dem::integrate::{World, MAX_OVERLAP_FRACTION};
 use sandpile::dem::state::decode;
-use sandpile::dem::{ContactParams, DemError, D2};
+use sandpile::dem::{ContactParams, DemError, D2, D3};
 use sandpile::simulate::{CHECKPOINT_DIR, CHECKPOINT_STATE, KIND_CHECKPOINT};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -164,4 +164,41 @@ fn guard_catches_deep_overlap_and_nan() {
     w.add_grain(Vec2::new(0.0, 5.0), Vec2::new(f64::NAN, 0.0), 1.0, false);
     let msg = w.check_guards().unwrap_err().to_string();
     assert!(msg.contains("grain 0 has a non-finite"), "{msg}");
+}
+
+/// The guard's limit is exact: a pair overlapping just over [`MAX_OVERLAP_FRACTION`] of the
+/// radius is caught, one just under it is not (the scan's cheap first test, without square roots,
+/// must never pass over a pair that the exact one reports), in 2D and 3D.
+#[test]
+fn guard_limit_is_sharp() {
+    fn overlapped<D: Dim>(p: ContactParams, frac: f64) -> Result<(), DemError> {
+        let mut w: World<D> = World::new(p, 1e-5, false);
+        let at = |x: f64| D::from_slice(&[x, 0.0, 0.0][..D::D]);
+        w.add_grain(at(0.0), D::Vector::zero(), 1.0, false);
+        w.add_grain(at(0.3), D::Vector::zero(), 1.0, false);
+        w.step();
+        // Placed after the step, which marked the pair touching: overlap = frac x radius 0.5.
+        w.grains.x[1] = at(1.0 - frac * 0.5);
+        w.check_guards()
+    }
+    for frac in [0.45, 0.49, 0.4999] {
+        assert!(
+            overlapped::<D2>(ContactParams::PAPER_2D, frac).is_ok(),
+            "2D {frac}"
+        );
+        assert!(
+            overlapped::<D3>(ContactParams::PAPER_3D, frac).is_ok(),
+            "3D {frac}"
+        );
+    }
+    for frac in [0.5001, 0.51, 0.6] {
+        assert!(
+            overlapped::<D2>(ContactParams::PAPER_2D, frac).is_err(),
+            "2D {frac}"
+        );
+        assert!(
+            overlapped::<D3>(ContactParams::PAPER_3D, frac).is_err(),
+            "3D {frac}"
+        );
+    }
 }

@@ -797,6 +797,27 @@ impl<D: Dim> World<D> {
     }
 
     #[inline(never)]
+    /// Whether a touching pair may overlap more than [`MAX_OVERLAP_FRACTION`] of its smaller
+    /// radius: the test `|x_j - x_i|^2 < (r_i + r_j - 0.9 limit r_min)^2`, with no square root or
+    /// division per pair, in list order. Its margin (a tenth of the limit, ~5% of a radius) is far
+    /// above any rounding, so it holds for every pair the exact scan reports; [`World::guard_scan`]
+    /// makes that scan, which finds the deepest pair, only when it holds (nearly never).
+    fn pairs_near_limit(&self) -> bool {
+        let (g, nl) = (&self.grains, &self.neighbors);
+        let loose = 0.9 * MAX_OVERLAP_FRACTION;
+        (0..g.len()).any(|i| {
+            let row = nl.start[i] as usize..nl.start[i + 1] as usize;
+            nl.partner[row.clone()]
+                .iter()
+                .zip(&nl.state[row])
+                .any(|(&j, state)| {
+                    let j = j as usize;
+                    let reach = g.r[i] + g.r[j] - loose * g.r[i].min(g.r[j]);
+                    state.touching && (g.x[j] - g.x[i]).norm2() < reach * reach
+                })
+        })
+    }
+
     /// One guard pass: non-finite values, then the deepest grain-grain and grain-wall overlap
     /// against [`MAX_OVERLAP_FRACTION`]. Returns the time and diagnostic of a violation.
     fn guard_scan(&self) -> Option<(f64, String)> {
@@ -810,7 +831,7 @@ impl<D: Dim> World<D> {
         let mut worst: (f64, f64, usize, Option<usize>) = (0.0, 0.0, 0, None);
         // The list indexes slots as of its build; after a removal (fewer grains) it is stale until
         // the next step rebuilds it, and the scan inside that step covers the pairs.
-        if nl.start.len() == n + 1 && nl.x_at_build().len() == n {
+        if nl.start.len() == n + 1 && nl.x_at_build().len() == n && self.pairs_near_limit() {
             for i in 0..n {
                 for k in nl.row_in_order(i) {
                     if !nl.state[k].touching {
