@@ -181,24 +181,14 @@ fn guard_limit_is_sharp() {
         w.grains.x[1] = at(1.0 - frac * 0.5);
         w.check_guards()
     }
-    for frac in [0.45, 0.49, 0.4999] {
-        assert!(
-            overlapped::<D2>(ContactParams::PAPER_2D, frac).is_ok(),
-            "2D {frac}"
-        );
-        assert!(
-            overlapped::<D3>(ContactParams::PAPER_3D, frac).is_ok(),
-            "3D {frac}"
-        );
-    }
-    for frac in [0.5001, 0.51, 0.6] {
-        assert!(
-            overlapped::<D2>(ContactParams::PAPER_2D, frac).is_err(),
-            "2D {frac}"
-        );
-        assert!(
-            overlapped::<D3>(ContactParams::PAPER_3D, frac).is_err(),
-            "3D {frac}"
+    for frac in [0.45, 0.49, 0.4999, 0.5001, 0.51, 0.6] {
+        let over = frac > MAX_OVERLAP_FRACTION;
+        let caught_2d = overlapped::<D2>(ContactParams::PAPER_2D, frac).is_err();
+        let caught_3d = overlapped::<D3>(ContactParams::PAPER_3D, frac).is_err();
+        assert_eq!(
+            (caught_2d, caught_3d),
+            (over, over),
+            "overlap {frac} of the radius"
         );
     }
 }
