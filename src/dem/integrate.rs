@@ -372,7 +372,7 @@ impl<D: Dim> World<D> {
         self.work.resize(n);
         self.work.vp.copy_from_slice(vp);
         self.work.wp.copy_from_slice(wp);
-        self.neighbors.build(&self.grains);
+        self.build_neighbors();
         self.forces_valid = true;
     }
 
@@ -416,14 +416,28 @@ impl<D: Dim> World<D> {
             crate::dem::grain::permute_vec(v, &order);
         }
         debug_assert!(w.onset.is_empty());
-        self.neighbors.build(&self.grains);
+        self.build_neighbors();
     }
 
     /// Rebuilds the neighbour list now (carrying every contact history). The force sums do not
     /// depend on when the list was built (only touching pairs contribute, in slot order), so this
     /// changes no result; it makes the list the same as a resumed run's.
     pub fn rebuild_neighbors(&mut self) {
+        self.build_neighbors();
+    }
+
+    /// Builds the neighbour list and widens the displacement allowance of grains far from
+    /// everything ([`NeighborList::widen_isolated`], with the walls' plane gaps): a grain in free
+    /// fall then no longer triggers a rebuild at every half skin it falls.
+    fn build_neighbors(&mut self) {
         self.neighbors.build(&self.grains);
+        let walls = &self.walls;
+        self.neighbors.widen_isolated(&self.grains, |x, r| {
+            walls
+                .iter()
+                .map(|w| w.distance(x).abs() - r)
+                .fold(f64::INFINITY, f64::min)
+        });
     }
 
     /// The wall contact histories, as (wall index, grain id, Psi) of touching contacts.
@@ -462,7 +476,7 @@ impl<D: Dim> World<D> {
         self.work.vp.copy_from_slice(&self.grains.v);
         self.work.wp.copy_from_slice(&self.grains.w);
         if self.neighbors.needs_rebuild(&self.grains) {
-            self.neighbors.build(&self.grains);
+            self.build_neighbors();
         }
         evaluate(
             &self.params,
@@ -554,7 +568,8 @@ impl<D: Dim> World<D> {
         let (vp, wp) = (&mut self.work.vp[..n], &mut self.work.wp[..n]);
         let x0 = self.neighbors.x_at_build();
         let track = x0.len() == n;
-        let mut max_d2 = 0.0f64;
+        let allow2 = self.neighbors.allow2();
+        let mut moved_out = false;
         for &i in moving {
             let i = i as usize;
             let (v_half, vpi) = half_kick(h, v[i], f[i] * inv_m[i]);
@@ -566,11 +581,11 @@ impl<D: Dim> World<D> {
             w[i] = w_half;
             wp[i] = wpi;
             if track {
-                max_d2 = max_d2.max((xi - x0[i]).norm2());
+                moved_out |= (xi - x0[i]).norm2() > allow2[i];
             }
         }
-        if !track || self.neighbors.builds == 0 || max_d2 > self.neighbors.rebuild_limit2() {
-            self.neighbors.build(&self.grains);
+        if !track || self.neighbors.builds == 0 || moved_out {
+            self.build_neighbors();
         }
         evaluate(
             &self.params,

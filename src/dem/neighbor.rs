@@ -45,6 +45,10 @@ impl Hasher for PairHasher {
     }
 }
 
+/// The most grains [`NeighborList::widen_isolated`] widens per build (each costs an O(N) scan):
+/// the few in flight at once in a fed pile.
+pub const MAX_WIDENED: usize = 8;
+
 /// The carried-history map's type.
 type CarryMap<T> = HashMap<(u32, u32), T, BuildHasherDefault<PairHasher>>;
 
@@ -89,6 +93,9 @@ pub struct NeighborList<D: Dim> {
     /// whether the list (its pairs or their touching flags) was replaced since it last looked.
     generation: u64,
     x_at_build: Vec<D::Vector>,
+    /// Each slot's squared displacement allowance [d^2] since the build: (skin / 2)^2, or more
+    /// for a grain far from everything ([`NeighborList::widen_isolated`]).
+    allow2: Vec<f64>,
     id_at_build: Vec<u32>,
     cell_of: Vec<u32>,
     cell_start: Vec<u32>,
@@ -125,6 +132,7 @@ impl<D: Dim> NeighborList<D> {
             builds: 0,
             generation: 0,
             x_at_build: Vec::new(),
+            allow2: Vec::new(),
             id_at_build: Vec::new(),
             cell_of: Vec::new(),
             cell_start: Vec::new(),
@@ -144,17 +152,17 @@ impl<D: Dim> NeighborList<D> {
     }
 
     /// True when the list may have become incomplete: the grain count changed since the build, or
-    /// a grain moved more than half the skin.
+    /// a grain moved more than its allowance ([`NeighborList::allow2`]).
     pub fn needs_rebuild(&self, grains: &Grains<D>) -> bool {
         if grains.len() != self.x_at_build.len() || self.builds == 0 {
             return true;
         }
-        let limit = 0.25 * self.skin * self.skin;
         grains
             .x
             .iter()
             .zip(&self.x_at_build)
-            .any(|(&x, &x0)| (x - x0).norm2() > limit)
+            .zip(&self.allow2)
+            .any(|((&x, &x0), &a2)| (x - x0).norm2() > a2)
     }
 
     /// Builds and preloads since the list was made (never reset, unlike `builds`).
@@ -167,9 +175,63 @@ impl<D: Dim> NeighborList<D> {
         &self.x_at_build
     }
 
-    /// The squared displacement beyond which the list may be incomplete: (skin / 2)^2 [d^2].
-    pub fn rebuild_limit2(&self) -> f64 {
-        0.25 * self.skin * self.skin
+    /// Each slot's squared displacement [d^2] since the build beyond which the list may be
+    /// incomplete: (skin / 2)^2, or more for the grains [`NeighborList::widen_isolated`] widened.
+    /// A pair not listed has a surface gap of at least the skin at the build; while each grain
+    /// stays within its allowance, the two allowances add up to no more than that gap, so the
+    /// pair cannot touch. Empty before the first build.
+    pub fn allow2(&self) -> &[f64] {
+        &self.allow2
+    }
+
+    /// Widens the allowance of mobile grains that have no listed pair (a grain falling onto the
+    /// pile: in the bench's 3D pile every rebuild was one, moving its half skin in ~130 steps) to
+    /// 0.45 of their surface gap to the nearest other grain, and at most their gap to every wall
+    /// plane less a skin (`wall_gap(x, r)`: the smallest `|distance| - r` over the walls, whose
+    /// own test then keeps its second skin of margin). Never below skin / 2.
+    ///
+    /// Why the list stays complete: a pair (i, j) not listed has a gap `g_ij >= skin`, and each
+    /// grain's gap to its nearest `g_k <= g_ij`; with `a_k = max(skin/2, 0.45 g_k)`, `a_i + a_j
+    /// <= max(skin, 0.9 g_ij) <= g_ij`, so while each moves less than its allowance the pair stays
+    /// apart (0.45, not 0.5, leaves a tenth of the gap for rounding). At most [`MAX_WIDENED`]
+    /// grains (the first in slot order), each an O(N) scan. Call after a build.
+    pub fn widen_isolated(&mut self, grains: &Grains<D>, wall_gap: impl Fn(D::Vector, f64) -> f64) {
+        let n = grains.len();
+        if self.allow2.len() != n || n == 0 {
+            return;
+        }
+        self.fill.clear();
+        self.fill.resize(n, 0);
+        for i in 0..n {
+            let row = self.start[i + 1] - self.start[i];
+            self.fill[i] += row;
+        }
+        for &j in &self.partner {
+            self.fill[j as usize] += 1;
+        }
+        let half = 0.5 * self.skin;
+        let mut widened = 0;
+        for i in 0..n {
+            if widened == MAX_WIDENED {
+                break;
+            }
+            if self.fill[i] != 0 || grains.is_fixed(i) {
+                continue;
+            }
+            let (xi, ri) = (grains.x[i], grains.r[i]);
+            if !xi.norm2().is_finite() {
+                continue; // a blown-up grain keeps the half skin (the guard stops the run)
+            }
+            widened += 1;
+            let mut gap = f64::INFINITY;
+            for j in (0..n).filter(|&j| j != i) {
+                gap = gap.min((grains.x[j] - xi).norm() - ri - grains.r[j]);
+            }
+            let allowance = (0.45 * gap).min(wall_gap(xi, ri) - self.skin);
+            if allowance > half {
+                self.allow2[i] = allowance * allowance;
+            }
+        }
     }
 
     /// The list indices of row `i`'s pairs in ascending partner slot order (the two runs merged).
@@ -226,6 +288,7 @@ impl<D: Dim> NeighborList<D> {
         self.builds = 0;
         self.generation += 1;
         self.x_at_build.clear();
+        self.allow2.clear();
     }
 
     /// Rebuilds the list for the current grains, carrying touching pairs' state over by id.
@@ -436,6 +499,9 @@ impl<D: Dim> NeighborList<D> {
     fn finish(&mut self, grains: &Grains<D>) {
         self.x_at_build.clear();
         self.x_at_build.extend_from_slice(&grains.x);
+        self.allow2.clear();
+        self.allow2
+            .resize(grains.len(), 0.25 * self.skin * self.skin);
         self.id_at_build.clear();
         self.id_at_build.extend_from_slice(&grains.id);
         self.carry.clear();
@@ -605,6 +671,69 @@ mod tests {
         let (g2, g3) = random_grains(&mut rng);
         check(g2, &mut rng, |a| a);
         check(g3, &mut rng, |a| Vec3::new(a, -0.5 * a, 2.0 * a));
+    }
+
+    /// The widened allowances keep the list complete: for every pair not listed the two grains'
+    /// allowances add up to no more than the pair's surface gap, and no grain that the walls'
+    /// test leaves out (`|distance| >= r + 2 skin`) can come within a skin of the plane (3D, a
+    /// dense bed on a floor, with a few grains scattered above it, one far from them 2 d over the
+    /// floor, and two isolated grains 3 d apart, which a factor over 0.5 of the gap would let
+    /// meet).
+    #[test]
+    fn widened_allowances_keep_the_list_complete() {
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        let mut g: Grains<D3> = Grains::default();
+        for _ in 0..300 {
+            let x = Vec3::new(
+                rng.random_range(-3.0..3.0),
+                rng.random_range(-3.0..3.0),
+                rng.random_range(0.5..2.5),
+            );
+            g.push(x, Vec3::zero(), rng.random_range(0.8..1.0), false);
+        }
+        // Far from every grain, 2 d above the floor: its allowance is the floor's.
+        g.push(Vec3::new(15.0, 15.0, 2.5), Vec3::zero(), 1.0, false);
+        for _ in 0..MAX_WIDENED - 3 {
+            let x = Vec3::new(
+                rng.random_range(-6.0..6.0),
+                rng.random_range(-6.0..6.0),
+                rng.random_range(4.0..30.0),
+            );
+            g.push(x, Vec3::zero(), 1.0, false);
+        }
+        g.push(Vec3::new(20.0, 0.0, 10.0), Vec3::zero(), 1.0, false);
+        g.push(Vec3::new(24.0, 0.0, 10.0), Vec3::zero(), 1.0, false);
+        let mut nl = NeighborList::<D3>::new(0.3);
+        nl.build(&g);
+        let floor_gap = |x: Vec3, r: f64| x.z.abs() - r;
+        nl.widen_isolated(&g, floor_gap);
+        let a: Vec<f64> = nl.allow2().iter().map(|a2| a2.sqrt()).collect();
+        let half = 0.5 * nl.skin;
+        let widened = a.iter().filter(|&&a| a > half).count();
+        assert!(widened >= 4, "{a:?}");
+        let n = g.len();
+        assert!(a[n - 1] > 1.0 && a[n - 2] > 1.0, "the isolated pair: {a:?}");
+        assert!(
+            (a[300] - (2.0 - nl.skin)).abs() < 1e-12,
+            "the grain over the floor: {a:?}"
+        );
+        let listed: std::collections::HashSet<(usize, usize)> = listed(&nl).into_iter().collect();
+        for i in 0..n {
+            for j in i + 1..n {
+                if !listed.contains(&(i, j)) {
+                    let gap = (g.x[j] - g.x[i]).norm() - g.r[i] - g.r[j];
+                    assert!(
+                        a[i] + a[j] <= gap,
+                        "pair {i} {j}: {} + {} > {gap}",
+                        a[i],
+                        a[j]
+                    );
+                }
+            }
+            if floor_gap(g.x[i], g.r[i]) >= 2.0 * nl.skin {
+                assert!(floor_gap(g.x[i], g.r[i]) - a[i] >= nl.skin, "grain {i}");
+            }
+        }
     }
 
     /// A 3D row is two runs, each ascending by partner slot: the pairs carried as touching, then
