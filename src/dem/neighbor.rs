@@ -2,8 +2,9 @@
 //!
 //! The list holds every pair (i, j), i < j by slot, not both fixed, whose surfaces are closer than
 //! the skin: `|x_i - x_j| < r_i + r_j + skin`. It stays valid until some grain has moved more than
-//! half the skin since the build (then no pair outside the list can have come into contact), so it
-//! is rebuilt only then, or when grains were added or removed. Building bins the grains into
+//! its allowance since the build, half the skin (then no pair outside the list can have come into
+//! contact) or more for a grain far from everything ([`NeighborList::widen_isolated`]), so it is
+//! rebuilt only then, or when grains were added or removed. Building bins the grains into
 //! cubic cells of side `2 r_max + skin` and compares each grain with the 3^D cells around it.
 //!
 //! Each pair carries its contact state ([`PairState`]: the tangential displacement and whether it
