@@ -249,6 +249,7 @@ impl<D: Dim> World<D> {
         self.walls.push(wall);
         self.wall_state
             .push(vec![PairState::default(); self.grains.len()]);
+        self.neighbors.narrow_allowances();
         self.work.recount_contacts();
         self.forces_valid = false;
     }

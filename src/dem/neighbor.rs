@@ -185,6 +185,13 @@ impl<D: Dim> NeighborList<D> {
         &self.allow2
     }
 
+    /// Sets every allowance back to half the skin, valid whatever the walls are: for a world
+    /// whose walls changed after the build (the widened allowances took the walls of the build).
+    pub fn narrow_allowances(&mut self) {
+        let half2 = 0.25 * self.skin * self.skin;
+        self.allow2.iter_mut().for_each(|a2| *a2 = half2);
+    }
+
     /// Widens the allowance of mobile grains that have no listed pair (a grain falling onto the
     /// pile: in the bench's 3D pile every rebuild was one, moving its half skin in ~130 steps) to
     /// 0.45 of their surface gap to the nearest other grain, and at most their gap to every wall
@@ -735,6 +742,8 @@ mod tests {
                 assert!(floor_gap(g.x[i], g.r[i]) - a[i] >= nl.skin, "grain {i}");
             }
         }
+        nl.narrow_allowances();
+        assert!(nl.allow2().iter().all(|&a2| a2 == 0.25 * nl.skin * nl.skin));
     }
 
     /// A 3D row is two runs, each ascending by partner slot: the pairs carried as touching, then
