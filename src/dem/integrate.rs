@@ -812,7 +812,6 @@ impl<D: Dim> World<D> {
         ))
     }
 
-    #[inline(never)]
     /// Whether a touching pair may overlap more than [`MAX_OVERLAP_FRACTION`] of its smaller
     /// radius: the test `|x_j - x_i|^2 < (r_i + r_j - 0.9 limit r_min)^2`, with no square root or
     /// division per pair, in list order. Its margin (a tenth of the limit, ~5% of a radius) is far
@@ -836,6 +835,7 @@ impl<D: Dim> World<D> {
 
     /// One guard pass: non-finite values, then the deepest grain-grain and grain-wall overlap
     /// against [`MAX_OVERLAP_FRACTION`]. Returns the time and diagnostic of a violation.
+    #[inline(never)]
     fn guard_scan(&self) -> Option<(f64, String)> {
         if let Some(message) = self.non_finite() {
             return Some((self.t, message));

@@ -188,8 +188,13 @@ impl<D: Dim> NeighborList<D> {
     /// Sets every allowance back to half the skin, valid whatever the walls are: for a world
     /// whose walls changed after the build (the widened allowances took the walls of the build).
     pub fn narrow_allowances(&mut self) {
-        let half2 = 0.25 * self.skin * self.skin;
+        let half2 = self.half_skin2();
         self.allow2.iter_mut().for_each(|a2| *a2 = half2);
+    }
+
+    /// The allowance every grain has: (skin / 2)^2 [d^2].
+    fn half_skin2(&self) -> f64 {
+        0.25 * self.skin * self.skin
     }
 
     /// Widens the allowance of mobile grains that have no listed pair (a grain falling onto the
@@ -309,7 +314,8 @@ impl<D: Dim> NeighborList<D> {
     pub fn build(&mut self, grains: &Grains<D>) {
         let same_slots = self.builds > 0 && self.id_at_build == grains.id;
         if same_slots {
-            self.carry.clear();
+            // (`carry` is empty: a build leaves it so, and only a preload, which makes the next
+            // build one by id, fills it.)
             std::mem::swap(&mut self.start, &mut self.old_start);
             std::mem::swap(&mut self.partner, &mut self.old_partner);
             std::mem::swap(&mut self.state, &mut self.old_state);
@@ -508,8 +514,7 @@ impl<D: Dim> NeighborList<D> {
         self.x_at_build.clear();
         self.x_at_build.extend_from_slice(&grains.x);
         self.allow2.clear();
-        self.allow2
-            .resize(grains.len(), 0.25 * self.skin * self.skin);
+        self.allow2.resize(grains.len(), self.half_skin2());
         self.id_at_build.clear();
         self.id_at_build.extend_from_slice(&grains.id);
         self.carry.clear();
