@@ -678,7 +678,12 @@ fn report_collects_comparisons_plots_and_not_run_experiments() {
     assert!(html.contains("Paper vs this run"));
     assert!(html.contains("<td>msd ratio</td>"), "comparison row");
     assert!(html.contains("msd ratio independent of T"));
-    assert!(html.contains("trend reproduced"));
+    assert!(html.contains("claims of the paper"), "the summary's counts");
+    assert!(
+        html.contains("independent of T: |difference| &lt; 0.5"),
+        "each claim with its rule"
+    );
+    assert!(md.contains("claims of the paper: **"), "counts lead the Markdown summary");
     assert!(html.contains("make demo PROFILE=ci"));
     assert!(html.contains("<svg"), "SVG inlined");
     assert!(

@@ -176,6 +176,83 @@ pub fn fit_power_law(spectrum: &Spectrum, window: FitWindow) -> Result<PowerLawF
     })
 }
 
+/// The variance of the natural log of the mean of `m` independent unit exponential variables,
+/// which is the trigamma function psi'(m) = pi^2/6 - sum_{k=1}^{m-1} 1/k^2 (for m = 1, pi^2/6 =
+/// 1.645; for large m about 1/m). A periodogram ordinate of a Gaussian series is S(f) times a
+/// unit exponential, so this is the scatter of ln S for an average of m replicas' periodograms.
+pub fn log_mean_exponential_variance(m: usize) -> f64 {
+    let m = m.max(1);
+    let tail: f64 = (1..m).map(|k| 1.0 / (k as f64 * k as f64)).sum();
+    std::f64::consts::PI.powi(2) / 6.0 - tail
+}
+
+/// The periodogram's noise floor on the fitted alpha of `spectrum` (an average of
+/// `spectrum.replicas` periodograms) over `window`: the standard deviation of log10 S at each
+/// frequency, sqrt(psi'(M)) / ln 10 ([`log_mean_exponential_variance`]), over the spread of the
+/// fitted log10 f, sqrt(sum (log10 f_i - mean)^2). This is the least error an ordinary least-squares
+/// slope through independent ordinates can have, whatever its residuals happen to be; for one
+/// replica of 1024 samples in the paper's window (k = 1..10) it is 0.58. Errors as
+/// [`fit_power_law`] does if the window holds fewer than 3 frequencies.
+pub fn alpha_noise_floor(spectrum: &Spectrum, window: FitWindow) -> Result<f64> {
+    let xs: Vec<f64> = spectrum
+        .f
+        .iter()
+        .copied()
+        .filter(|&f| window.contains(f))
+        .map(f64::log10)
+        .collect();
+    if xs.len() < 3 {
+        return Err(AnalysisError::TooFewPoints {
+            f_lo: window.f_lo,
+            f_hi: window.f_hi,
+            n_points: xs.len(),
+            resolution: spectrum.resolution(),
+            f_min: spectrum.f.first().copied().unwrap_or(f64::NAN),
+            f_max: spectrum.f.last().copied().unwrap_or(f64::NAN),
+        });
+    }
+    let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+    let sxx: f64 = xs.iter().map(|x| (x - mean).powi(2)).sum();
+    let sd_log10 =
+        log_mean_exponential_variance(spectrum.replicas).sqrt() / std::f64::consts::LN_10;
+    Ok(sd_log10 / sxx.sqrt())
+}
+
+/// The jackknife standard error over replicas of the alpha fitted to their averaged spectrum:
+/// with alpha_(i) the fit of the average without replica i, sqrt((M-1)/M sum (alpha_(i) -
+/// mean)^2). `spectra` are the replicas' own spectra (equal frequencies). `None` for fewer than 4
+/// replicas, where the jackknife says little.
+pub fn alpha_jackknife(spectra: &[Spectrum], window: FitWindow) -> Result<Option<f64>> {
+    let m = spectra.len();
+    if m < 4 {
+        return Ok(None);
+    }
+    let bins = spectra[0].s.len();
+    let mut total = vec![0.0; bins];
+    for sp in spectra {
+        for (t, s) in total.iter_mut().zip(&sp.s) {
+            *t += s;
+        }
+    }
+    let mut alphas = Vec::with_capacity(m);
+    for sp in spectra {
+        let s = total
+            .iter()
+            .zip(&sp.s)
+            .map(|(t, s)| (t - s) / (m - 1) as f64)
+            .collect();
+        let without = Spectrum {
+            s,
+            replicas: m - 1,
+            ..sp.clone()
+        };
+        alphas.push(fit_power_law(&without, window)?.alpha);
+    }
+    let mean = alphas.iter().sum::<f64>() / m as f64;
+    let ss: f64 = alphas.iter().map(|a| (a - mean).powi(2)).sum();
+    Ok(Some(((m - 1) as f64 / m as f64 * ss).sqrt()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -383,5 +460,105 @@ mod tests {
         let mut plan = SpectrumPlan::new(N, 1.0).unwrap();
         let sp = plan.mean_spectrum(&reps).unwrap();
         assert_eq!(fit_power_law(&sp, NOISE_WINDOW).unwrap(), fit);
+    }
+
+    /// Gaussian series of `n` samples whose expected periodogram is f^a at every Fourier
+    /// frequency (complex normal coefficients, Hermitian, inverse FFT): each ordinate is exactly
+    /// f^a times a unit exponential, the model the error floor assumes.
+    fn power_law_series(
+        rng: &mut ChaCha8Rng,
+        n: usize,
+        a: f64,
+        ifft: &dyn rustfft::Fft<f64>,
+    ) -> Vec<f64> {
+        let mut buf = vec![Complex::new(0.0, 0.0); n];
+        for k in 1..=n / 2 {
+            let scale = (k as f64 / n as f64).powf(0.5 * a);
+            let c = if k == n / 2 {
+                Complex::new(scale * normal(rng), 0.0)
+            } else {
+                Complex::new(scale * normal(rng), scale * normal(rng))
+            };
+            buf[k] = c;
+            buf[n - k] = c.conj();
+        }
+        ifft.process(&mut buf);
+        buf.iter().map(|z| z.re).collect()
+    }
+
+    /// The error the experiments report for a fitted alpha (the largest of the residuals' standard
+    /// error, the periodogram's floor and, from 4 replicas, the jackknife over replicas) gives
+    /// +- 2 sigma intervals that hold the true exponent in 90-99% of trials, for 1, 4 and 16
+    /// replicas and 9 to 40 fitted frequencies (the honest-verdicts issue's test). The floor alone
+    /// is below the truth's spread by nothing: its coverage is checked to be near 95% too, and the
+    /// residual standard error alone (what was reported before) is shown to under-cover with 9
+    /// points and one replica.
+    #[test]
+    fn two_sigma_intervals_cover_the_true_exponent() {
+        let n = 1024;
+        let ifft = FftPlanner::<f64>::new().plan_fft_inverse(n);
+        let mut plan = SpectrumPlan::new(n, 1.0).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(31);
+        let trials = 400;
+        for &replicas in &[1usize, 4, 16] {
+            for &k_max in &[9usize, 20, 40] {
+                // k = 1 ..= k_max inside the window.
+                let window =
+                    FitWindow::new(0.5 / n as f64, (k_max as f64 + 0.5) / n as f64).unwrap();
+                let truth = -1.0 - 0.5 * ((replicas + k_max) % 3) as f64; // -1, -1.5, -2
+                let (mut covered, mut floor_covered, mut resid_covered) = (0, 0, 0);
+                for _ in 0..trials {
+                    let reps: Vec<Vec<f64>> = (0..replicas)
+                        .map(|_| power_law_series(&mut rng, n, truth, ifft.as_ref()))
+                        .collect();
+                    let mean = plan.mean_spectrum(&reps).unwrap();
+                    let fit = fit_power_law(&mean, window).unwrap();
+                    assert_eq!(fit.n_points, k_max);
+                    let floor = alpha_noise_floor(&mean, window).unwrap();
+                    let own: Vec<Spectrum> =
+                        reps.iter().map(|r| plan.spectrum(r).unwrap()).collect();
+                    let jk = alpha_jackknife(&own, window).unwrap();
+                    assert_eq!(jk.is_some(), replicas >= 4);
+                    let err = fit.alpha_stderr.max(floor).max(jk.unwrap_or(0.0));
+                    let miss = (fit.alpha - truth).abs();
+                    covered += usize::from(miss <= 2.0 * err);
+                    floor_covered += usize::from(miss <= 2.0 * floor);
+                    resid_covered += usize::from(miss <= 2.0 * fit.alpha_stderr);
+                }
+                let share = covered as f64 / trials as f64;
+                let floor_share = floor_covered as f64 / trials as f64;
+                let resid_share = resid_covered as f64 / trials as f64;
+                eprintln!(
+                    "M = {replicas}, {k_max} frequencies, alpha = {truth}: reported {share:.3}, \
+                     floor {floor_share:.3}, residuals {resid_share:.3}"
+                );
+                assert!(
+                    (0.90..=0.99).contains(&share),
+                    "M = {replicas}, k = {k_max}: {share}"
+                );
+                assert!((0.91..=0.98).contains(&floor_share), "floor: {floor_share}");
+                if replicas == 1 && k_max == 9 {
+                    assert!(resid_share < share, "residuals {resid_share} vs {share}");
+                }
+            }
+        }
+    }
+
+    /// The floor's defining numbers: psi'(1) = pi^2/6, psi'(2) = pi^2/6 - 1, ~1/m for large m;
+    /// one replica of 1024 samples with k = 1..10 in the window gives 0.58 (the figure the
+    /// honest-verdicts issue quotes for Fig. 6).
+    #[test]
+    fn noise_floor_numbers() {
+        let p = std::f64::consts::PI.powi(2) / 6.0;
+        assert!((log_mean_exponential_variance(1) - p).abs() < 1e-15);
+        assert!((log_mean_exponential_variance(2) - (p - 1.0)).abs() < 1e-15);
+        let v = log_mean_exponential_variance(1000);
+        assert!((v * 1000.0 - 1.0).abs() < 2e-3, "{v}");
+        let sp = exact(1024, 1.0, 1.0, -1.0);
+        let floor = alpha_noise_floor(&sp, FitWindow::PAPER).unwrap();
+        assert!((floor - 0.584).abs() < 0.002, "{floor}");
+        let four = Spectrum { replicas: 4, ..sp };
+        let f4 = alpha_noise_floor(&four, FitWindow::PAPER).unwrap();
+        assert!((f4 / floor - (log_mean_exponential_variance(4) / p).sqrt()).abs() < 1e-12);
     }
 }

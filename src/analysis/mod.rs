@@ -25,6 +25,7 @@ use thiserror::Error;
 
 pub mod angles;
 pub mod avalanche;
+pub mod blocks;
 pub mod cli;
 pub mod collapse;
 pub mod fit;
@@ -36,7 +37,10 @@ pub use angles::{apex_angle, apex_angles, flow_angle, flow_angles};
 pub use avalanche::{avalanche_runs, lifetime_stats, AvalancheStats, CutRuns, Run};
 pub use cli::{run_spectrum, spectrum_report, SpectrumArgs, SpectrumReport};
 pub use collapse::{collapse_spread, CollapseSpread, CurvePoints};
-pub use fit::{fit_power_law, FitWindow, PowerLawFit};
+pub use fit::{
+    alpha_jackknife, alpha_noise_floor, fit_power_law, log_mean_exponential_variance, FitWindow,
+    PowerLawFit,
+};
 pub use fluct::{fluctuation, Fluctuation};
 pub use modes::{
     classify_active_window, classify_signs, classify_window, correlation_time, k_series, k_value,

@@ -43,7 +43,7 @@
 //! Code changes inside the engine are not detected: bump `Experiment::cache_version` or run with
 //! `--fresh` after changing what a task computes.
 
-use std::collections::{BTreeSet, HashMap, HashSet};
+use std::collections::{BTreeMap, BTreeSet, HashMap, HashSet};
 use std::io::IsTerminal;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
@@ -282,6 +282,9 @@ pub struct RunContext {
     seed_seen: HashSet<(String, u64)>,
     dependencies: Vec<DependencyRecord>,
     task_files_seen: HashMap<String, String>,
+    /// The summed sizes of the run's tasks by point: grain-steps and dimension, for the cost to
+    /// decide a comparison resting on those points.
+    point_work: BTreeMap<String, (f64, usize)>,
     stamp_checked: bool,
     prepared: bool,
     pub(crate) planned: Vec<PlannedTask>,
@@ -300,6 +303,7 @@ impl RunContext {
             seed_seen: HashSet::new(),
             dependencies: Vec::new(),
             task_files_seen: HashMap::new(),
+            point_work: BTreeMap::new(),
             stamp_checked: false,
             prepared: false,
             planned: Vec::new(),
@@ -449,6 +453,13 @@ impl RunContext {
         }
         for t in &tasks {
             self.seed(&t.point, t.replica);
+            if let Some(size) = t.size {
+                let w = self
+                    .point_work
+                    .entry(t.point.clone())
+                    .or_insert((0.0, size.dim));
+                w.0 += size.grain_steps();
+            }
         }
         if self.setup.plan {
             let experiment = self.setup.experiment;
@@ -705,9 +716,31 @@ impl RunContext {
         self.write_bytes(rel, text.as_bytes())
     }
 
-    /// Writes `result.toml`, filling in the experiment's name and profile.
+    /// Writes `result.toml`, filling in the experiment's name and profile and, for every
+    /// comparison with a rule, the grain-steps of the runs behind it: the tasks of the points it
+    /// names ([`crate::experiment::Comparison::from_points`]), else every task of the run.
     pub fn write_result(&mut self, doc: &ResultDoc) -> Result<PathBuf> {
         let mut doc = doc.clone();
+        let all = self
+            .point_work
+            .values()
+            .fold((0.0, 2), |acc, w| (acc.0 + w.0, w.1));
+        for c in doc.comparisons.iter_mut().filter(|c| c.rule.is_some()) {
+            let named: Vec<&(f64, usize)> = c
+                .points
+                .iter()
+                .filter_map(|p| self.point_work.get(p))
+                .collect();
+            let (work, dim) = if named.is_empty() {
+                all
+            } else {
+                named.iter().fold((0.0, 2), |acc, w| (acc.0 + w.0, w.1))
+            };
+            if work > 0.0 {
+                c.grain_steps = Some(work);
+                c.dim = Some(dim);
+            }
+        }
         doc.experiment = self.setup.experiment.to_string();
         doc.profile = self.setup.profile.to_string();
         self.prepare_output()?;

@@ -127,6 +127,22 @@ pub const CALIBRATION_DURATION_3D: f64 = 2.0;
 /// the same day: 6.8e6 / 2.25e7 = 0.30; see `reports/perf-notes.md`).
 pub const RATIO_3D_TO_2D: f64 = 0.28;
 
+/// The throughputs the report prices a claim's cost to decide with [grain-steps per core-second]:
+/// this machine's, fixed here so that a report depends on its inputs only (2D: `2d_flow` of `make
+/// bench`, ours, 2026-12; 3D: the 3D experiments' rate with sleeping and freezing on, 1.05e7 at
+/// w = 30, T = 2). `sandpile plan` prices a run with the throughput measured where it runs.
+pub const REFERENCE_THROUGHPUT: [f64; 2] = [2.3e7, 1.05e7];
+
+/// CPU-hours of `grain_steps` of dimension `dim` at [`REFERENCE_THROUGHPUT`].
+pub fn reference_cpu_hours(grain_steps: f64, dim: usize) -> f64 {
+    let rate = if dim == 3 {
+        REFERENCE_THROUGHPUT[1]
+    } else {
+        REFERENCE_THROUGHPUT[0]
+    };
+    grain_steps / rate / 3600.0
+}
+
 /// A measured throughput.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Throughput {

@@ -16,10 +16,13 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::atomic::write_atomic;
+use super::cost::{reference_cpu_hours, REFERENCE_THROUGHPUT};
 use super::error::{ExperimentError, Result};
 use super::manifest::{verify, Manifest, VerifyReport, MANIFEST_FILE};
 use super::profile::Profile;
-use super::result::{format_number, verdict_is_success, Comparison, ResultDoc, RESULT_FILE};
+use super::result::{
+    format_number, Comparison, ResultDoc, DISAGREES, REPRODUCED, RESULT_FILE, UNDECIDED,
+};
 use super::runner::{Experiment, Registry};
 
 /// The paper the report reproduces.
@@ -211,18 +214,19 @@ fn commit_text(m: &Manifest) -> String {
 }
 
 fn verdict_class(v: &str) -> &'static str {
-    if verdict_is_success(v) {
-        "ok"
-    } else if v.starts_with("disagrees") || v == super::result::TREND_NOT_REPRODUCED {
-        "bad"
-    } else if v.starts_with("n/a") {
-        "na"
-    } else {
-        "warn"
+    match v {
+        REPRODUCED => "ok",
+        DISAGREES => "bad",
+        UNDECIDED => "warn",
+        _ if v.starts_with("n/a") => "na",
+        _ => "warn",
     }
 }
 
-fn all_comparisons(entries: &[Entry]) -> Vec<(&'static dyn Experiment, &Comparison)> {
+/// One row of the summary: the experiment and one of its comparisons.
+type Row<'a> = (&'static dyn Experiment, &'a Comparison);
+
+fn all_comparisons(entries: &[Entry]) -> Vec<Row<'_>> {
     let mut out = Vec::new();
     for e in entries {
         if let Status::Done(d) = &e.status {
@@ -236,24 +240,96 @@ fn all_comparisons(entries: &[Entry]) -> Vec<(&'static dyn Experiment, &Comparis
     out
 }
 
-fn tally(rows: &[(&'static dyn Experiment, &Comparison)]) -> String {
-    let (mut ok, mut bad, mut na, mut other) = (0, 0, 0, 0);
+/// The counts of reproduced, disagrees and undecided among `rows`.
+fn counts(rows: &[(&'static dyn Experiment, &Comparison)]) -> [usize; 3] {
+    let mut n = [0; 3];
     for (_, c) in rows {
-        match verdict_class(&c.verdict) {
-            "ok" => ok += 1,
-            "bad" => bad += 1,
-            "na" => na += 1,
-            _ => other += 1,
+        match c.verdict.as_str() {
+            REPRODUCED => n[0] += 1,
+            DISAGREES => n[1] += 1,
+            UNDECIDED => n[2] += 1,
+            _ => {}
         }
     }
-    let mut s = format!("{ok} agree or reproduce the trend, {bad} do not");
-    if na > 0 {
-        s.push_str(&format!(", {na} have nothing to compare with"));
+    n
+}
+
+/// What deciding an undecided claim would take, in words: the growth of its runs and, with
+/// their grain-steps, the CPU-hours at [`REFERENCE_THROUGHPUT`].
+pub fn cost_to_decide(c: &Comparison) -> String {
+    if c.verdict != UNDECIDED {
+        return String::new();
     }
-    if other > 0 {
-        s.push_str(&format!(", {other} other"));
+    match (c.scale_to_decide, c.interval) {
+        (Some(s), _) => {
+            let mut t = format!("{}x the replicas x length", format_number(s));
+            if let Some(g) = c.grain_steps {
+                let h = s * reference_cpu_hours(g, c.dim.unwrap_or(2));
+                let _ = write!(t, " (~{} CPU-h)", format_number(h));
+            }
+            t
+        }
+        (None, None) if c.ours.is_finite() => {
+            "independent replicas (no error estimate yet)".to_string()
+        }
+        (None, None) => "a value (none computed)".to_string(),
+        (None, Some(_)) => "not more of the same: the value sits on the rule's edge".to_string(),
     }
-    s
+}
+
+/// The summary's lead: the counts of the paper's claims and of our own checks.
+fn tally(rows: &[(&'static dyn Experiment, &Comparison)]) -> String {
+    let claims: Vec<_> = rows
+        .iter()
+        .filter(|(_, c)| c.rule.is_some() && !c.check)
+        .copied()
+        .collect();
+    let checks: Vec<_> = rows
+        .iter()
+        .filter(|(_, c)| c.rule.is_some() && c.check)
+        .copied()
+        .collect();
+    let [r, d, u] = counts(&claims);
+    let [cr, cd, cu] = counts(&checks);
+    let na = rows.iter().filter(|(_, c)| c.rule.is_none()).count();
+    format!(
+        "{} claims of the paper: **{r} reproduced, {d} disagree, {u} undecided**; {} checks of \
+         our own (engine shortcuts): {cr} hold, {cd} fail, {cu} undecided; {na} further numbers \
+         have nothing in the paper to compare with (in each experiment's section)",
+        claims.len(),
+        checks.len()
+    )
+}
+
+/// The summary's tables: (heading, rows) for the disagreements, the undecided claims with their
+/// cost to decide, the reproduced claims and our own checks, in that order; `n/a` rows are left
+/// to the experiments' sections.
+fn summary_groups<'a>(rows: &[Row<'a>]) -> Vec<(&'static str, Vec<Row<'a>>)> {
+    let pick = |verdict: &str, check: bool| -> Vec<Row<'a>> {
+        rows.iter()
+            .filter(|(_, c)| c.rule.is_some() && c.check == check && c.verdict == verdict)
+            .copied()
+            .collect()
+    };
+    let mut checks: Vec<_> = rows
+        .iter()
+        .filter(|(_, c)| c.rule.is_some() && c.check)
+        .copied()
+        .collect();
+    checks.sort_by_key(|(_, c)| match c.verdict.as_str() {
+        DISAGREES => 0,
+        UNDECIDED => 1,
+        _ => 2,
+    });
+    vec![
+        ("Claims that disagree", pick(DISAGREES, false)),
+        (
+            "Undecided claims, and what would decide them",
+            pick(UNDECIDED, false),
+        ),
+        ("Reproduced claims", pick(REPRODUCED, false)),
+        ("Checks of our own", checks),
+    ]
 }
 
 fn verify_text(v: &std::result::Result<VerifyReport, String>) -> (bool, String) {
@@ -380,39 +456,48 @@ fn render_html(entries: &[Entry], profile: Profile) -> String {
     if rows.is_empty() {
         let _ = writeln!(h, "<p class=\"notrun\">No experiment has results yet.</p>");
     } else {
-        let _ = writeln!(
-            h,
-            "<p class=\"meta\">{} comparisons: {}.</p>",
-            rows.len(),
-            tally(&rows)
-        );
-        let _ = writeln!(
-            h,
-            "<table><tr><th>item</th><th>quantity</th><th>paper</th><th>this run</th>\
-             <th>verdict</th></tr>"
-        );
-        for (exp, c) in &rows {
-            let mut verdict = format!(
-                "<span class=\"badge {}\">{}</span>",
-                verdict_class(&c.verdict),
-                esc(&c.verdict)
-            );
-            if !c.note.is_empty() {
-                let _ = write!(verdict, "<br><small>{}</small>", esc(&c.note));
+        let lead = tally(&rows).replace("**", "");
+        let _ = writeln!(h, "<p class=\"meta\">{}.</p>", esc(&lead));
+        for (heading, group) in summary_groups(&rows) {
+            if group.is_empty() {
+                continue;
             }
+            let undecided = heading.starts_with("Undecided");
+            let _ = writeln!(h, "<h3>{}</h3>", esc(heading));
             let _ = writeln!(
                 h,
-                "<tr><td><a href=\"#exp-{}\">{}</a></td><td>{}</td><td>{}</td>\
-                 <td class=\"num\">{}</td><td>{}</td></tr>",
-                esc(exp.name()),
-                esc(exp.target()),
-                esc(&c.quantity),
-                esc(c.paper.as_deref().unwrap_or("—")),
-                esc(&c.ours_text()),
-                verdict
+                "<table><tr><th>item</th><th>quantity</th><th>paper</th><th>this run</th>\
+                 <th>rule</th><th>verdict</th>{}</tr>",
+                if undecided { "<th>to decide</th>" } else { "" }
             );
+            for (exp, c) in group {
+                let mut verdict = format!(
+                    "<span class=\"badge {}\">{}</span>",
+                    verdict_class(&c.verdict),
+                    esc(&c.verdict)
+                );
+                if !c.note.is_empty() {
+                    let _ = write!(verdict, "<br><small>{}</small>", esc(&c.note));
+                }
+                let _ = write!(
+                    h,
+                    "<tr><td><a href=\"#exp-{}\">{}</a></td><td>{}</td><td>{}</td>\
+                     <td class=\"num\">{}</td><td><small>{}</small></td><td>{}</td>",
+                    esc(exp.name()),
+                    esc(exp.target()),
+                    esc(&c.quantity),
+                    esc(c.paper.as_deref().unwrap_or("—")),
+                    esc(&c.ours_text()),
+                    esc(&c.rule_text()),
+                    verdict
+                );
+                if undecided {
+                    let _ = write!(h, "<td>{}</td>", esc(&cost_to_decide(c)));
+                }
+                let _ = writeln!(h, "</tr>");
+            }
+            let _ = writeln!(h, "</table>");
         }
-        let _ = writeln!(h, "</table>");
     }
 
     // Contents.
@@ -657,22 +742,46 @@ fn render_markdown(entries: &[Entry], profile: Profile) -> String {
     if rows.is_empty() {
         let _ = writeln!(md, "No experiment has results yet.");
     } else {
-        let _ = writeln!(md, "{} comparisons: {}.\n", rows.len(), tally(&rows));
+        let _ = writeln!(md, "{}.\n", tally(&rows));
         let _ = writeln!(
             md,
-            "| item | quantity | paper | this run | verdict |\n| --- | --- | --- | --- | --- |"
+            "A claim is decided when our 95% interval lies wholly inside its rule's region \
+             (reproduced) or wholly outside it (disagrees); an interval that holds both is \
+             undecided. Costs to decide assume the error falls as 1/sqrt(replicas x length), at \
+             {:.2e} (2D) and {:.2e} (3D) grain-steps per core-second (an upper bound: sleeping \
+             grains cost less).\n",
+            REFERENCE_THROUGHPUT[0], REFERENCE_THROUGHPUT[1]
         );
-        for (exp, c) in &rows {
+        for (heading, group) in summary_groups(&rows) {
+            if group.is_empty() {
+                continue;
+            }
+            let undecided = heading.starts_with("Undecided");
+            let _ = writeln!(md, "### {heading}\n");
             let _ = writeln!(
                 md,
-                "| [{}](#{}) | {} | {} | {} | {} |",
-                exp.target(),
-                exp.name(),
-                md_cell(&c.quantity),
-                md_cell(c.paper.as_deref().unwrap_or("—")),
-                md_cell(&c.ours_text()),
-                md_cell(&c.verdict)
+                "| item | quantity | paper | this run | rule | verdict |{}\n| --- | --- | --- | --- | --- | --- |{}",
+                if undecided { " to decide |" } else { "" },
+                if undecided { " --- |" } else { "" }
             );
+            for (exp, c) in group {
+                let _ = write!(
+                    md,
+                    "| [{}](#{}) | {} | {} | {} | {} | {} |",
+                    exp.target(),
+                    exp.name(),
+                    md_cell(&c.quantity),
+                    md_cell(c.paper.as_deref().unwrap_or("—")),
+                    md_cell(&c.ours_text()),
+                    md_cell(&c.rule_text()),
+                    md_cell(&c.verdict)
+                );
+                if undecided {
+                    let _ = write!(md, " {} |", md_cell(&cost_to_decide(c)));
+                }
+                let _ = writeln!(md);
+            }
+            let _ = writeln!(md);
         }
     }
     for e in entries {
@@ -794,8 +903,9 @@ mod tests {
     fn escaping_and_classes() {
         assert_eq!(esc("<a & \"b\">"), "&lt;a &amp; &quot;b&quot;&gt;");
         assert_eq!(md_cell("a|b <c>"), "a\\|b &lt;c&gt;");
-        assert_eq!(verdict_class("agrees"), "ok");
-        assert_eq!(verdict_class("disagrees by +1"), "bad");
+        assert_eq!(verdict_class("reproduced"), "ok");
+        assert_eq!(verdict_class("disagrees"), "bad");
+        assert_eq!(verdict_class("undecided"), "warn");
         assert_eq!(verdict_class("n/a (no value)"), "na");
         assert_eq!(verdict_class("unclear"), "warn");
         assert_eq!(

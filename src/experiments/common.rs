@@ -153,7 +153,7 @@ pub fn k_of(table: &Table) -> Result<Vec<f64>, ExperimentError> {
     analysis::modes::k_series(k_l, k_r).map_err(|e| ExperimentError::wrap("K series", e))
 }
 
-/// A replica-averaged spectrum with its fit.
+/// A replica-averaged spectrum with its fit and the exponent's honest error.
 pub struct FittedSpectrum {
     /// The averaged spectrum.
     pub spectrum: analysis::Spectrum,
@@ -161,6 +161,11 @@ pub struct FittedSpectrum {
     pub fit: analysis::PowerLawFit,
     /// Log-binned for plotting (20 bins per decade).
     pub binned: analysis::LogBinnedSpectrum,
+    /// The periodogram's noise floor on alpha for these replicas and frequencies
+    /// ([`analysis::alpha_noise_floor`]).
+    pub alpha_floor: f64,
+    /// The jackknife over replicas ([`analysis::alpha_jackknife`]; 4 or more replicas).
+    pub alpha_jackknife: Option<f64>,
 }
 
 impl FittedSpectrum {
@@ -174,11 +179,35 @@ impl FittedSpectrum {
         let window = FitWindow::new(window[0], window[1]).map_err(wrap)?;
         let fit = fit_power_law(&spectrum, window).map_err(wrap)?;
         let binned = log_bin(&spectrum, 20).map_err(wrap)?;
+        let alpha_floor = analysis::alpha_noise_floor(&spectrum, window).map_err(wrap)?;
+        let alpha_jackknife = if series.len() >= 4 {
+            let own = series
+                .iter()
+                .map(|s| plan.spectrum(s))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(wrap)?;
+            analysis::alpha_jackknife(&own, window).map_err(wrap)?
+        } else {
+            None
+        };
         Ok(FittedSpectrum {
             spectrum,
             fit,
             binned,
+            alpha_floor,
+            alpha_jackknife,
         })
+    }
+
+    /// The error of alpha the experiments report: the largest of the fit's residual standard
+    /// error, the periodogram's noise floor and (from 4 replicas) the jackknife over replicas.
+    /// Its +- 2 sigma interval holds a known exponent in 90-99% of synthetic trials
+    /// (`analysis::fit` tests).
+    pub fn alpha_err(&self) -> f64 {
+        self.fit
+            .alpha_stderr
+            .max(self.alpha_floor)
+            .max(self.alpha_jackknife.unwrap_or(0.0))
     }
 
     /// The plot curve: the log-binned spectrum with the fit line, labelled `label`.
@@ -189,7 +218,7 @@ impl FittedSpectrum {
             s: self.binned.s.clone(),
             fit: Some(plot::PowerLawFit {
                 alpha: self.fit.alpha,
-                alpha_err: Some(self.fit.alpha_stderr),
+                alpha_err: Some(self.alpha_err()),
                 intercept: self.fit.intercept,
                 f_lo: self.fit.f_lo,
                 f_hi: self.fit.f_hi,
@@ -219,15 +248,41 @@ impl FittedSpectrum {
     }
 }
 
-/// Mean and standard error of the mean (sample std / sqrt(n); 0 for a single value) of `v`.
+/// Mean and standard error of the mean (sample std / sqrt(n)) of `v`, independent values (one
+/// per replica, or per block several correlation times long). The error of a single value is not
+/// known: NaN, which keeps a verdict resting on it undecided.
 pub fn mean_sem(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     let mean = v.iter().sum::<f64>() / n;
     if v.len() < 2 {
-        return (mean, 0.0);
+        return (mean, f64::NAN);
     }
     let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
     (mean, (var / n).sqrt())
+}
+
+/// The effect size below which an engine shortcut (sleeping, freezing, a coarser time step)
+/// "changes nothing" in a quantity, as the decision rule of its check: 0.15 in an exponent alpha
+/// (the shift the honest-verdicts issue asks to resolve), 1 degree in a slope angle, 0.15 in a
+/// time share, and otherwise 10% of the reference value `off`.
+pub fn no_change_rule(quantity: &str, unit: &str, off: f64) -> crate::experiment::Rule {
+    let tol = if quantity.contains("alpha") {
+        0.15
+    } else if unit.starts_with("deg") {
+        1.0
+    } else if quantity.contains("share") || quantity.contains("fraction") {
+        0.15
+    } else {
+        0.1 * off.abs()
+    };
+    crate::experiment::Rule::near(
+        0.0,
+        tol,
+        format!(
+            "changes nothing that matters: |on - off| < {}",
+            crate::experiment::result::format_number(tol)
+        ),
+    )
 }
 
 /// A measured value with its standard error, for a reference run (`off`) and a changed run

@@ -9,7 +9,8 @@
 use super::common::{k_of, FittedSpectrum, PileRun};
 use crate::dem::config::FeedPoint;
 use crate::experiment::{
-    plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Task,
+    plot, Comparison, Experiment, ExperimentError, ResultDoc, Rule, RunContext, Task,
+    EXPONENT_TOLERANCE,
 };
 use serde::Deserialize;
 
@@ -48,10 +49,8 @@ struct PaperValues {
     width: f64,
     release_height: f64,
     feed_interval: f64,
-    /// The paper's exponent for both spectra.
+    /// The paper's exponent for both spectra (its claim: 1/f, decided by `Rule::exponent(1)`).
     alpha: f64,
-    /// Tolerance on alpha read as agreeing.
-    tolerance: f64,
 }
 
 impl Params {
@@ -130,39 +129,44 @@ impl Experiment for Fig04 {
         for (name, fs) in [("x_top", &sx), ("K", &sk)] {
             let quantity = format!("alpha of {name}");
             let c = if at_paper {
-                Comparison::value(
+                Comparison::claim(
                     quantity,
                     "",
                     fs.fit.alpha,
-                    Some(fs.fit.alpha_stderr),
-                    paper.alpha,
-                    paper.tolerance,
+                    Some(fs.alpha_err()),
+                    format!("{} (1/f)", paper.alpha),
+                    Rule::exponent(1.0),
                 )
+                .from_points([POINT])
             } else {
-                Comparison::info(quantity, "", fs.fit.alpha).with_err(fs.fit.alpha_stderr)
+                Comparison::info(quantity, "", fs.fit.alpha).with_err(fs.alpha_err())
             };
             doc.compare(c.with_note(note.clone()));
             doc.number(format!("alpha_{name}"), fs.fit.alpha);
-            doc.number(format!("alpha_stderr_{name}"), fs.fit.alpha_stderr);
+            doc.number(format!("alpha_stderr_{name}"), fs.alpha_err());
             doc.number(format!("r2_{name}"), fs.fit.r2);
         }
         let diff = sx.fit.alpha - sk.fit.alpha;
-        let err = sx.fit.alpha_stderr.hypot(sk.fit.alpha_stderr);
+        let err = sx.alpha_err().hypot(sk.alpha_err());
         let same = if at_paper {
-            Comparison::trend(
+            Comparison::claim(
                 "alpha(x_top) - alpha(K)",
                 "",
                 diff,
+                Some(err),
                 "same slope at low f",
-                diff.abs() <= 2.0 * err.max(0.05),
+                Rule::near(
+                    0.0,
+                    EXPONENT_TOLERANCE,
+                    "same slope: |difference| < 0.5 (half the step from 1/f to 1/f^2)",
+                ),
             )
-            .with_note(
-                "reproduced if the difference is within 2 combined standard errors (at least 0.1)",
-            )
+            .from_points([POINT])
+            .with_note("errors combined as independent (both from the same runs)")
         } else {
             Comparison::info("alpha(x_top) - alpha(K)", "", diff)
         };
-        doc.compare(same.with_err(err));
+        doc.compare(same);
         ctx.write_result(&doc)?;
         Ok(())
     }

@@ -16,7 +16,7 @@ use super::common::{mean_sem, FittedSpectrum, PileRun};
 use super::fig04_spectra::{self, POINT as FIG04_POINT};
 use super::width_interval_sweep::{config_error, run_sweep, SweepPoint, SweepRuns};
 use crate::experiment::{
-    plot, Comparison, Experiment, ExperimentError, Manifest, ResultDoc, RunContext, Table,
+    plot, Comparison, Experiment, ExperimentError, Manifest, ResultDoc, Rule, RunContext, Table,
 };
 use serde::Deserialize;
 
@@ -67,8 +67,9 @@ struct Curve {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PaperValues {
-    /// The range of alpha read as "towards -1".
-    near_minus_one: [f64; 2],
+    /// The least rise of alpha from a curve's largest T to its smallest that counts as "alpha
+    /// rises as T falls"; below it the curve is flat.
+    least_rise: f64,
     /// A curve's smallest T counts as "small" at or below this [sqrt(d/g)].
     small_interval: f64,
     /// The widths the paper shows reaching about -1 at small T (w = 160 rises less) [d].
@@ -102,7 +103,7 @@ struct Alpha {
 
 impl Alpha {
     fn err(&self) -> f64 {
-        self.fit.fit.alpha_stderr
+        self.fit.alpha_err()
     }
 }
 
@@ -433,9 +434,9 @@ pub(crate) fn alpha_reference_lines() -> Vec<plot::HLine> {
         .collect()
 }
 
-/// Whether `d` (with one-sigma error `e`) is positive by more than two errors.
-fn clearly_positive(d: f64, e: f64) -> bool {
-    d > 2.0 * e
+/// The task point of (w, T) in this experiment (Fig. 4's point is priced by its own runs).
+fn point_label(a: &Alpha) -> Option<String> {
+    (!a.from_fig04).then(|| format!("w={}/T={}", a.width, a.feed_interval))
 }
 
 fn result(p: &Params, paper: &PaperValues, alphas: &[Alpha]) -> ResultDoc {
@@ -451,9 +452,16 @@ fn result(p: &Params, paper: &PaperValues, alphas: &[Alpha]) -> ResultDoc {
             )
             .with_err(a.err())
             .with_note(format!(
-                "{source}{} replica(s) x {} samples, {} fit points; replicas' own fits: \
-                     {:.2} +- {:.2}",
-                a.replicas, a.samples, a.fit.fit.n_points, a.replica_mean, a.replica_sem
+                "{source}{} replica(s) x {} samples, {} fit points; error: the largest of the \
+                 fit's residuals ({:.2}), the periodogram's floor ({:.2}) and the jackknife over \
+                 replicas (from 4); replicas' own fits: {:.2} +- {:.2}",
+                a.replicas,
+                a.samples,
+                a.fit.fit.n_points,
+                a.fit.fit.alpha_stderr,
+                a.fit.alpha_floor,
+                a.replica_mean,
+                a.replica_sem
             )),
         );
         doc.number(format!("alpha_w{w}_T{t}"), a.fit.fit.alpha);
@@ -468,35 +476,35 @@ fn result(p: &Params, paper: &PaperValues, alphas: &[Alpha]) -> ResultDoc {
             let d = lo.fit.fit.alpha - hi.fit.fit.alpha;
             let e = lo.err().hypot(hi.err());
             doc.compare(
-                Comparison::trend(
+                Comparison::claim(
                     format!(
                         "alpha(T = {}) - alpha(T = {}), w = {w}",
                         lo.feed_interval, hi.feed_interval
                     ),
                     "",
                     d,
+                    Some(e),
                     "alpha rises as T falls",
-                    clearly_positive(d, e),
+                    Rule::above(
+                        paper.least_rise,
+                        format!("alpha rises as T falls: rise > {}", paper.least_rise),
+                    ),
                 )
-                .with_err(e)
-                .with_note("reproduced if positive by more than 2 combined fit standard errors"),
+                .from_points([lo, hi].into_iter().filter_map(point_label)),
             );
             doc.number(format!("rise_w{w}"), d);
         }
         if lo.feed_interval <= paper.small_interval && paper.rising_widths.contains(&w) {
             doc.compare(
-                Comparison::range(
+                Comparison::claim(
                     format!("alpha at the smallest T (= {}), w = {w}", lo.feed_interval),
                     "",
                     lo.fit.fit.alpha,
                     Some(lo.err()),
-                    (paper.near_minus_one[0], paper.near_minus_one[1]),
                     "towards -1 at small T",
+                    Rule::exponent(1.0),
                 )
-                .with_note(format!(
-                    "agreement read as alpha in [{}, {}]",
-                    paper.near_minus_one[0], paper.near_minus_one[1]
-                )),
+                .from_points(point_label(lo)),
             );
         }
     }
@@ -513,18 +521,18 @@ fn result(p: &Params, paper: &PaperValues, alphas: &[Alpha]) -> ResultDoc {
         let d = small.fit.fit.alpha - large.fit.fit.alpha;
         let e = small.err().hypot(large.err());
         doc.compare(
-            Comparison::trend(
+            Comparison::claim(
                 format!(
                     "alpha(w = {}) - alpha(w = {}), T = {t}",
                     small.width, large.width
                 ),
                 "",
                 d,
+                Some(e),
                 "smaller w gives larger alpha",
-                clearly_positive(d, e),
+                Rule::above(0.0, "smaller w gives larger alpha: difference > 0"),
             )
-            .with_err(e)
-            .with_note("reproduced if positive by more than 2 combined fit standard errors"),
+            .from_points([small, large].into_iter().filter_map(point_label)),
         );
     }
     doc.notes.push(format!(

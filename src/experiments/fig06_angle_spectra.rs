@@ -11,7 +11,7 @@
 use super::pile3d::Pile3dRun;
 use crate::analysis::{log_bin, Spectrum};
 use crate::experiment::{
-    plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table, Task,
+    plot, Comparison, Experiment, ExperimentError, ResultDoc, Rule, RunContext, Table, Task,
 };
 use serde::Deserialize;
 
@@ -60,8 +60,25 @@ struct PaperValues {
     feed_interval: f64,
     /// The paper's "phi and theta agree for f <= 0.01".
     f_agree: f64,
-    /// Range of alpha_phi read as the paper's "1/f-like at small T" (its text on Fig. 7).
-    alpha_phi: [f64; 2],
+}
+
+/// ln(S_phi / S_theta) averaged over the agreement bins at or below `f_max`, weighted by the
+/// bins' periodogram scatter (`two_sigma` holds two of each bin's standard deviations), with its
+/// standard error: (mean, error, bins used). NaN if no bin lies at or below `f_max`.
+fn mean_log_ratio(f: &[f64], ln_ratio: &[f64], two_sigma: &[f64], f_max: f64) -> (f64, f64, usize) {
+    let (mut sw, mut swx, mut n) = (0.0, 0.0, 0);
+    for ((&f, &r), &t) in f.iter().zip(ln_ratio).zip(two_sigma) {
+        if f <= f_max && r.is_finite() && t > 0.0 {
+            let w = (2.0 / t).powi(2);
+            sw += w;
+            swx += w * r;
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return (f64::NAN, f64::NAN, 0);
+    }
+    (swx / sw, sw.sqrt().recip(), n)
 }
 
 impl Params {
@@ -176,9 +193,9 @@ impl Experiment for Fig06 {
         ctx.write_table(
             "agreement.csv",
             &Table::new()
-                .with("f", "1/sqrt(d/g)", bins_f)
-                .with("ln_S_phi_over_S_theta", "1", ln_ratio)
-                .with("two_sigma", "1", two_sigma),
+                .with("f", "1/sqrt(d/g)", bins_f.clone())
+                .with("ln_S_phi_over_S_theta", "1", ln_ratio.clone())
+                .with("two_sigma", "1", two_sigma.clone()),
         )?;
         let title = format!(
             "3D, w = {}, H = {}, T = {}: S(f) of phi and of theta",
@@ -224,51 +241,62 @@ impl Experiment for Fig06 {
         );
         let mut doc = ResultDoc::new();
         let c = if at_paper {
-            Comparison::range(
+            Comparison::claim(
                 "alpha of phi",
                 "",
                 sp.fit.alpha,
-                Some(sp.fit.alpha_stderr),
-                (paper.alpha_phi[0], paper.alpha_phi[1]),
+                Some(sp.alpha_err()),
                 "power law at low f, 1/f-like at small T (text on Figs. 6, 7)",
+                Rule::exponent(1.0),
             )
-            .with_note(format!(
-                "{note}; agreement read as alpha in [{}, {}]",
-                paper.alpha_phi[0], paper.alpha_phi[1]
-            ))
+            .from_points([point.clone()])
+            .with_note(note.clone())
         } else {
             Comparison::info("alpha of phi", "", sp.fit.alpha)
-                .with_err(sp.fit.alpha_stderr)
+                .with_err(sp.alpha_err())
                 .with_note(note.clone())
         };
         doc.compare(c);
         doc.compare(
             Comparison::info("alpha of theta", "", st.fit.alpha)
-                .with_err(st.fit.alpha_stderr)
+                .with_err(st.alpha_err())
                 .with_paper_text("power law at low f")
                 .with_note(note.clone()),
         );
-        let agree = if at_paper {
-            // Reproduced if the spectra agree up to at least the bin holding the paper's 0.01.
-            let bin = 10f64.powf(1.0 / AGREE_BINS_PER_DECADE as f64);
-            Comparison::trend(
-                "frequency below which S_phi and S_theta agree",
-                "1/sqrt(d/g)",
-                f_agree,
-                format!("agree for f <= {}", paper.f_agree),
-                f_agree * bin >= paper.f_agree,
-            )
-        } else {
+        let (ratio, ratio_err, ratio_bins) =
+            mean_log_ratio(&bins_f, &ln_ratio, &two_sigma, paper.f_agree);
+        if at_paper {
+            doc.compare(
+                Comparison::claim(
+                    format!("mean ln(S_phi / S_theta) for f <= {}", paper.f_agree),
+                    "",
+                    ratio,
+                    Some(ratio_err),
+                    format!("agree for f <= {}", paper.f_agree),
+                    Rule::near(
+                        0.0,
+                        std::f64::consts::LN_2,
+                        "the spectra agree: within a factor of 2 (|mean ln ratio| < ln 2)",
+                    ),
+                )
+                .from_points([point.clone()])
+                .with_note(format!(
+                    "{ratio_bins} bins of 1/{AGREE_BINS_PER_DECADE} decade, weighted by their \
+                     periodogram scatter (both spectra from the same runs, taken as independent)"
+                )),
+            );
+        }
+        doc.compare(
             Comparison::info(
                 "frequency below which S_phi and S_theta agree",
                 "1/sqrt(d/g)",
                 f_agree,
             )
-        };
-        doc.compare(agree.with_note(format!(
+            .with_note(format!(
             "bins of 1/{AGREE_BINS_PER_DECADE} decade agree while |ln(S_phi/S_theta)| <= 2 sigma \
              of the bin's periodogram scatter; 0: the lowest bin disagrees"
-        )));
+        )),
+        );
         let awake = tables
             .iter()
             .map(|t| {
@@ -310,10 +338,10 @@ impl Experiment for Fig06 {
             )),
         );
         doc.number("alpha_phi", sp.fit.alpha);
-        doc.number("alpha_stderr_phi", sp.fit.alpha_stderr);
+        doc.number("alpha_stderr_phi", sp.alpha_err());
         doc.number("r2_phi", sp.fit.r2);
         doc.number("alpha_theta", st.fit.alpha);
-        doc.number("alpha_stderr_theta", st.fit.alpha_stderr);
+        doc.number("alpha_stderr_theta", st.alpha_err());
         doc.number("r2_theta", st.fit.r2);
         // In thousandths of 1/sqrt(d/g), so that the goldens' two decimals resolve it.
         doc.number("f_agree_x1000", 1000.0 * f_agree);

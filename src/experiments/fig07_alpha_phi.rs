@@ -17,7 +17,7 @@
 use super::common::FittedSpectrum;
 use super::pile3d::Pile3dRun;
 use crate::experiment::{
-    plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table, Task,
+    plot, Comparison, Experiment, ExperimentError, ResultDoc, Rule, RunContext, Table, Task,
 };
 use serde::Deserialize;
 
@@ -61,8 +61,9 @@ struct PaperValues {
     /// The paper's w and H: comparisons are made only for a profile at these settings.
     width: f64,
     release_height: f64,
-    /// Range of alpha_phi at the smallest T read as the paper's "1/f-like at small T".
-    alpha_small_t: [f64; 2],
+    /// The least fall of alpha_phi from the smallest T to the largest that counts as "alpha_phi
+    /// falls as T grows" (as Fig. 5's rise); "1/f-like at small T" is `Rule::exponent(1)`.
+    least_fall: f64,
 }
 
 const FIG06: &str = "fig06_angle_spectra";
@@ -235,7 +236,7 @@ impl Experiment for Fig07 {
             );
             doc.compare(
                 Comparison::info(format!("alpha of phi, T = {t}"), "", fs.fit.alpha)
-                    .with_err(fs.fit.alpha_stderr)
+                    .with_err(fs.alpha_err())
                     .with_note(format!(
                         "{source} x {} samples, fit {}..{}",
                         phi[0].len(),
@@ -244,11 +245,11 @@ impl Experiment for Fig07 {
                     )),
             );
             doc.number(format!("alpha_phi_T{t}"), fs.fit.alpha);
-            doc.number(format!("alpha_stderr_phi_T{t}"), fs.fit.alpha_stderr);
+            doc.number(format!("alpha_stderr_phi_T{t}"), fs.alpha_err());
             curves.push(fs.curve(&format!("phi, T = {t}"), Some(10f64.powi(-(k as i32)))));
             ts.push(*t);
             alphas.push(fs.fit.alpha);
-            errs.push(fs.fit.alpha_stderr);
+            errs.push(fs.alpha_err());
         }
         ctx.write_table("spectra.csv", &spectra)?;
         ctx.write_table(
@@ -336,35 +337,34 @@ impl Experiment for Fig07 {
         let n = ts.len();
         let drop = alphas[0] - alphas[n - 1];
         let drop_err = errs[0].hypot(errs[n - 1]);
-        let falls = Comparison::trend(
+        let own = |t: f64| (t != t6).then(|| format!("T={t}"));
+        let falls = Comparison::claim(
             format!("alpha_phi(T = {}) - alpha_phi(T = {})", ts[0], ts[n - 1]),
             "",
             drop,
+            Some(drop_err),
             "alpha_phi falls as T grows",
-            drop > 2.0 * drop_err,
+            Rule::above(
+                paper.least_fall,
+                format!("alpha_phi falls as T grows: fall > {}", paper.least_fall),
+            ),
         )
-        .with_err(drop_err)
-        .with_note(
-            "reproduced if the difference is positive by more than 2 combined standard errors",
-        );
+        .from_points([ts[0], ts[n - 1]].into_iter().filter_map(own));
         doc.compare(if at_paper {
             falls
         } else {
             Comparison::info(falls.quantity.clone(), "", drop).with_err(drop_err)
         });
         let small = if at_paper {
-            Comparison::range(
+            Comparison::claim(
                 format!("alpha_phi at the smallest T = {}", ts[0]),
                 "",
                 alphas[0],
                 Some(errs[0]),
-                (paper.alpha_small_t[0], paper.alpha_small_t[1]),
                 "1/f-like at small T",
+                Rule::exponent(1.0),
             )
-            .with_note(format!(
-                "agreement read as alpha in [{}, {}]",
-                paper.alpha_small_t[0], paper.alpha_small_t[1]
-            ))
+            .from_points(own(ts[0]))
         } else {
             Comparison::info(
                 format!("alpha_phi at the smallest T = {}", ts[0]),
@@ -394,20 +394,20 @@ impl Experiment for Fig07 {
                 .collect();
             let quantity = "alpha_phi - alpha of Fig. 5 (mean over the common T)";
             let c = if at_paper {
-                Comparison::trend(
+                Comparison::claim(
                     quantity,
                     "",
                     mean,
+                    Some(err),
                     "alpha_phi > alpha of Fig. 5",
-                    mean > 2.0 * err,
+                    Rule::above(0.0, "alpha_phi > alpha of Fig. 5: mean difference > 0"),
                 )
-                .with_err(err)
+                .from_points(vs.t.iter().filter_map(|&t| own(t)))
             } else {
                 Comparison::info(quantity, "", mean).with_err(err)
             };
             doc.compare(c.with_note(format!(
-                "reproduced if positive by more than 2 standard errors; per T, alpha_phi vs the \
-                 mean of Fig. 5's alphas over its widths (Fig. 5: 2D, H = 20, its own fit \
+                "per T, alpha_phi vs the mean of Fig. 5's alphas over its widths (Fig. 5: 2D, H = 20, its own fit \
                  window): {}",
                 per_t.join("; ")
             )));

@@ -15,7 +15,7 @@ use crate::analysis::ModeParams;
 use crate::analysis::{classify_window, correlation_time, k_series, mode_switches, phases, Mode};
 use crate::dem::config::FeedPoint;
 use crate::experiment::{
-    plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table, Task,
+    plot, Comparison, Experiment, ExperimentError, ResultDoc, Rule, RunContext, Table, Task,
 };
 use serde::Deserialize;
 
@@ -149,18 +149,21 @@ impl Experiment for Fig08 {
         let wrap = |e| ExperimentError::wrap("modes", e);
         let (mut active, mut samples, mut switches) = (0usize, 0usize, 0usize);
         let mut corr = Vec::new();
+        let mut shares = Vec::new();
         let mut first_switch = None;
         let (mut m_rep, mut m_start, mut m_code) = (Vec::new(), Vec::new(), Vec::new());
         for (r, table) in tables.iter().enumerate() {
             let t = table.values("t")?;
             let kl = table.values("k_l")?;
             let kr = table.values("k_r")?;
-            samples += kl.len();
-            active += kl
+            let running = kl
                 .iter()
                 .zip(kr)
                 .filter(|(l, r)| *l + *r > p.avalanche_energy)
                 .count();
+            samples += kl.len();
+            active += running;
+            shares.push(running as f64 / kl.len() as f64);
             let k = k_series(kl, kr).map_err(wrap)?;
             if let Some(tau) = correlation_time(&k, p.sample_dt).map_err(wrap)? {
                 corr.push(tau);
@@ -241,17 +244,26 @@ impl Experiment for Fig08 {
         ctx.write_table("modes.csv", &mode_rows)?;
 
         let share = active as f64 / samples as f64;
+        let (_, share_err) = super::common::mean_sem(&shares);
         doc.compare(
-            Comparison::trend(
+            Comparison::claim(
                 "share of samples with an avalanche running (k_l + k_r > 1)",
                 "",
                 share,
+                Some(share_err),
                 "continuous avalanches",
-                share >= paper.continuous_share,
+                Rule::above(
+                    paper.continuous_share,
+                    format!(
+                        "avalanches continuous: running in >= {} of the samples",
+                        paper.continuous_share
+                    ),
+                ),
             )
             .with_note(format!(
-                "reproduced if at least {} of the samples; avalanche: k_l + k_r > {} m g d",
-                paper.continuous_share, p.avalanche_energy
+                "avalanche: k_l + k_r > {} m g d; error from the {} replicas' own shares",
+                p.avalanche_energy,
+                shares.len()
             )),
         );
         let switch_note = match first_switch {
@@ -264,33 +276,39 @@ impl Experiment for Fig08 {
             None => format!("windows of {}", p.mode_window),
         };
         doc.compare(
-            Comparison::trend(
+            Comparison::claim(
                 "left <-> right mode switches in the map",
                 "",
                 switches as f64,
+                None,
                 "a switch from the right slope to the left",
-                switches >= 1,
+                Rule::above(1.0, "a switch occurs: at least one (counted in these runs)"),
             )
             .with_note(format!(
                 "{switch_note}; {} replicas x {} time units",
                 p.replicas, p.duration
             )),
         );
-        let (tau, _) = super::common::mean_sem(&corr);
+        let (tau, tau_err) = super::common::mean_sem(&corr);
         let tau_in_t = tau / p.feed_interval;
         doc.compare(
-            Comparison::trend(
+            Comparison::claim(
                 "correlation time of K, in units of T",
                 "T",
                 tau_in_t,
+                Some(tau_err / p.feed_interval),
                 "runs of avalanches last much longer than T",
-                tau_in_t >= paper.long_runs_in_t,
+                Rule::above(
+                    paper.long_runs_in_t,
+                    format!(
+                        "runs of avalanches much longer than T: K correlated over >= {} T",
+                        paper.long_runs_in_t
+                    ),
+                ),
             )
             .with_note(format!(
-                "1/e time of the autocorrelation of K (eq. 6), mean over {} replicas; reproduced \
-                 if at least {} T",
-                corr.len(),
-                paper.long_runs_in_t
+                "1/e time of the autocorrelation of K (eq. 6), mean and error over {} replicas",
+                corr.len()
             )),
         );
         doc.number("avalanche_share", share);

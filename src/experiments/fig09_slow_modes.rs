@@ -16,7 +16,7 @@ use super::common::PileRun;
 use crate::analysis::{classify_active_window, phases, Mode};
 use crate::dem::config::FeedPoint;
 use crate::experiment::{
-    plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table, Task,
+    plot, Comparison, Experiment, ExperimentError, ResultDoc, Rule, RunContext, Table, Task,
 };
 use serde::Deserialize;
 
@@ -221,18 +221,17 @@ impl Experiment for Fig09 {
 
         let total: f64 = time_in.iter().sum();
         let mut doc = ResultDoc::new();
-        let both = n_phases[0] > 0 && n_phases[1] > 0;
         doc.compare(
-            Comparison::trend(
-                "left and right mode phases",
+            Comparison::claim(
+                "fewer of the left and right mode phases",
                 "",
-                (n_phases[0] + n_phases[1]) as f64,
+                n_phases[0].min(n_phases[1]) as f64,
+                None,
                 "left and right modes",
-                both,
+                Rule::above(1.0, "both modes occur: at least one phase of each"),
             )
             .with_note(format!(
-                "{} left and {} right phases; {:.0}% and {:.0}% of the time; reproduced if both \
-                 occur",
+                "{} left and {} right phases; {:.0}% and {:.0}% of the time (counted in these runs)",
                 n_phases[0],
                 n_phases[1],
                 100.0 * time_in[0] / total,
@@ -240,12 +239,13 @@ impl Experiment for Fig09 {
             )),
         );
         doc.compare(
-            Comparison::trend(
+            Comparison::claim(
                 "competitive phases",
                 "",
                 n_phases[2] as f64,
+                None,
                 "competing phases (small avalanches on both slopes)",
-                n_phases[2] > 0,
+                Rule::above(1.0, "competitive phases occur: at least one"),
             )
             .with_note(format!(
                 "{:.0}% of the time; quiet (fewer than {} avalanche samples per window): {:.0}%",
@@ -255,24 +255,38 @@ impl Experiment for Fig09 {
             )),
         );
         let longest_mode = longest[0].max(longest[1]);
+        // Same order of magnitude as the paper's mode: at least half a decade below it. A run
+        // shorter than that cannot hold such a mode, so it decides nothing.
+        let least = paper.longest_left_mode / 10f64.sqrt();
+        let can_hold = p.duration >= least;
         doc.compare(
-            Comparison::info("longest mode phase", "sqrt(d/g)", longest_mode)
-                .with_paper_text(format!(
-                    "a left mode lasting {:e}",
-                    paper.longest_left_mode
-                ))
-                .with_note(format!(
-                    "longest left {:.0}, right {:.0}; {} replicas x {} time units, windows of {w_time}{}",
-                    longest[0],
-                    longest[1],
-                    p.replicas,
-                    p.duration,
-                    if p.duration < paper.longest_left_mode {
-                        "; the runs are shorter than the paper's mode"
-                    } else {
-                        ""
-                    }
-                )),
+            Comparison::claim(
+                "longest mode phase",
+                "sqrt(d/g)",
+                longest_mode,
+                if can_hold { None } else { Some(f64::NAN) },
+                format!("a left mode lasting {:e}", paper.longest_left_mode),
+                Rule::above(
+                    least,
+                    format!(
+                        "modes last as long as the paper's: the longest >= {least:.0} (half a \
+                         decade below {:e})",
+                        paper.longest_left_mode
+                    ),
+                ),
+            )
+            .with_note(format!(
+                "longest left {:.0}, right {:.0}; {} replicas x {} time units, windows of {w_time}{}",
+                longest[0],
+                longest[1],
+                p.replicas,
+                p.duration,
+                if can_hold {
+                    String::new()
+                } else {
+                    format!("; undecided: runs shorter than {least:.0} cannot hold such a mode")
+                }
+            )),
         );
         doc.number("time_share_left", time_in[0] / total);
         doc.number("time_share_right", time_in[1] / total);

@@ -11,7 +11,7 @@
 use super::common::{FittedSpectrum, PileRun};
 use crate::dem::config::FeedPoint;
 use crate::experiment::{
-    plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table, Task,
+    plot, Comparison, Experiment, ExperimentError, ResultDoc, Rule, RunContext, Table, Task,
 };
 use serde::Deserialize;
 
@@ -57,8 +57,9 @@ struct PaperCase {
     feed: String,
     /// T [sqrt(d/g)].
     feed_interval: f64,
-    /// Range of alpha read as agreeing with the paper's words.
-    alpha: [f64; 2],
+    /// The exponent a of the paper's "1/f^a" (decided by `Rule::exponent`: alpha within 0.5
+    /// of -a).
+    exponent: f64,
     /// The paper's words.
     text: String,
 }
@@ -157,7 +158,7 @@ impl Experiment for Fig10 {
             spectra_table =
                 spectra_table.with(format!("S_{key}"), "d^2 per bin", fs.spectrum.s.clone());
             doc.number(format!("alpha_{key}"), fs.fit.alpha);
-            doc.number(format!("alpha_stderr_{key}"), fs.fit.alpha_stderr);
+            doc.number(format!("alpha_stderr_{key}"), fs.alpha_err());
             doc.number(format!("r2_{key}"), fs.fit.r2);
             doc.number(format!("fit_points_{key}"), fs.fit.n_points as f64);
             let quantity = format!(
@@ -180,25 +181,24 @@ impl Experiment for Fig10 {
                 .iter()
                 .find(|pc| at_paper_settings && pc.feed == zone.name() && pc.feed_interval == t);
             let cmp = match paper_case {
-                Some(pc) => Comparison::range(
+                Some(pc) => Comparison::claim(
                     quantity,
                     "",
                     fs.fit.alpha,
-                    Some(fs.fit.alpha_stderr),
-                    (pc.alpha[0], pc.alpha[1]),
+                    Some(fs.alpha_err()),
                     pc.text.clone(),
+                    Rule::exponent(pc.exponent),
                 )
+                .from_points([format!("{}/{}", zone.name(), t_label(t))])
                 .with_note(format!(
-                    "agreement read as alpha in [{}, {}]; {} replicas x {} samples, fit {}..{}",
-                    pc.alpha[0],
-                    pc.alpha[1],
+                    "{} replicas x {} samples, fit {}..{}",
                     p.replicas,
                     series[0].len(),
                     p.fit[0],
                     p.fit[1]
                 )),
                 None => Comparison::info(quantity, "", fs.fit.alpha)
-                    .with_err(fs.fit.alpha_stderr)
+                    .with_err(fs.alpha_err())
                     .with_note(format!(
                         "w = {}, H = {}, T = {t}: not a setting the paper reports",
                         p.width, p.release_height

@@ -11,7 +11,7 @@
 use super::common::{mean_sem, PileRun};
 use crate::dem::config::FeedPoint;
 use crate::experiment::{
-    plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Task,
+    plot, Comparison, Experiment, ExperimentError, ResultDoc, Rule, RunContext, Task,
 };
 use serde::Deserialize;
 
@@ -75,6 +75,51 @@ struct SlopeNumbers {
     median: f64,
     std: f64,
     max: f64,
+    /// Standard errors of `zero_fraction`, `mean` and `std` from blocks of the series
+    /// ([`crate::analysis::blocks`]; NaN with fewer than 4 blocks).
+    zero_fraction_err: f64,
+    mean_err: f64,
+    std_err: f64,
+    /// The correlation time of k_l [sqrt(d/g)] and the blocks' length [sqrt(d/g)] and number.
+    tau: f64,
+    block_time: f64,
+    blocks: usize,
+}
+
+/// Block estimates of k_l's mean, standard deviation and zero fraction over the replicas' series
+/// `series` (blocks of 5 correlation times of each series, the longest correlation time of the
+/// replicas): the error of the mean and fraction from the block means, that of the std from the
+/// blocks' mean squared deviation from the overall `mean` (d std = d var / (2 std)). Returns
+/// (zero_fraction_err, mean_err, std_err, tau samples, block samples, blocks).
+fn block_errors(
+    series: &[&[f64]],
+    mean: f64,
+    std: f64,
+    zero: f64,
+) -> (f64, f64, f64, f64, usize, usize) {
+    use crate::analysis::blocks::{block_len, block_means, correlation_samples, mean_and_error};
+    let tau = series
+        .iter()
+        .map(|x| correlation_samples(x))
+        .fold(1.0, f64::max);
+    let len = block_len(tau);
+    let (mut means, mut sq, mut zeros) = (Vec::new(), Vec::new(), Vec::new());
+    for x in series {
+        means.extend(block_means(x, len));
+        let d2: Vec<f64> = x.iter().map(|v| (v - mean).powi(2)).collect();
+        sq.extend(block_means(&d2, len));
+        let z: Vec<f64> = x.iter().map(|&v| f64::from(u8::from(v < zero))).collect();
+        zeros.extend(block_means(&z, len));
+    }
+    let (_, mean_err) = mean_and_error(&means);
+    let (_, var_err) = mean_and_error(&sq);
+    let (_, zero_err) = mean_and_error(&zeros);
+    let std_err = if std > 0.0 {
+        var_err / (2.0 * std)
+    } else {
+        f64::NAN
+    };
+    (zero_err, mean_err, std_err, tau, len, means.len())
 }
 
 /// Fraction of samples below `e`, and the longest run of consecutive such samples (in samples).
@@ -184,7 +229,19 @@ fn run_slope(
     } else {
         0.5 * (sorted[sorted.len() / 2 - 1] + sorted[sorted.len() / 2])
     };
+    let series: Vec<&[f64]> = tables
+        .iter()
+        .map(|t| t.values("k_l"))
+        .collect::<Result<_, _>>()?;
+    let (zero_fraction_err, mean_err, std_err, tau, block, blocks) =
+        block_errors(&series, mean, std, p.zero_energy);
     let numbers = SlopeNumbers {
+        zero_fraction_err,
+        mean_err,
+        std_err,
+        tau: tau * p.sample_dt,
+        block_time: block as f64 * p.sample_dt,
+        blocks,
         zero_fraction: zero_n / total,
         quiet_fraction: quiet_n / total,
         longest_zero: longest as f64 * p.sample_dt,
@@ -236,8 +293,16 @@ fn run_slope(
          ({} time units of warm-up)",
         p.warmup
     ));
+    doc.notes.push(format!(
+        "errors from {} blocks of {} time units (5 correlation times of k_l, tau = {:.1})",
+        numbers.blocks, numbers.block_time, numbers.tau
+    ));
     doc.number("width", p.width);
     doc.number("zero_fraction", numbers.zero_fraction);
+    doc.number("zero_fraction_err", numbers.zero_fraction_err);
+    doc.number("k_l_mean_err", numbers.mean_err);
+    doc.number("k_l_std_err", numbers.std_err);
+    doc.number("k_l_tau", numbers.tau);
     doc.number("quiet_fraction", numbers.quiet_fraction);
     doc.number("longest_zero", numbers.longest_zero);
     doc.number("k_l_mean", numbers.mean);
@@ -276,55 +341,77 @@ impl Experiment for Fig11 {
         };
         let (zero20, std20, w20) = (num("zero_fraction")?, num("k_l_std")?, num("width")?);
         let (mean20, median20) = (num("k_l_mean")?, num("k_l_median")?);
+        // Errors of fig12's numbers (NaN if its result predates them: undecided).
+        let err = |name: &str| narrow.numbers.get(name).copied().unwrap_or(f64::NAN);
+        let (zero20_err, mean20_err, std20_err) = (
+            err("zero_fraction_err"),
+            err("k_l_mean_err"),
+            err("k_l_std_err"),
+        );
+        let point = format!("w={}", p.width);
+        let mean_ratio = ours.mean / mean20;
+        let mean_ratio_err = mean_ratio * (ours.mean_err / ours.mean).hypot(mean20_err / mean20);
         doc.compare(
-            Comparison::trend(
+            Comparison::claim(
                 format!(
                     "mean of k_l: Fig. 11 (w = {}) over Fig. 12 (w = {w20})",
                     p.width
                 ),
                 "",
-                ours.mean / mean20,
+                mean_ratio,
+                Some(mean_ratio_err),
                 "Fig. 11: k_l small on average",
-                ours.mean < mean20,
+                Rule::below(1.0, "k_l smaller on average on the wide table: ratio < 1"),
             )
+            .from_points([point.clone()])
             .with_note(format!(
                 "mean {:.4} (w = {}) and {mean20:.4} (w = {w20}); medians {:.4} and \
-                 {median20:.4}; reproduced if the mean is smaller on the wide table",
+                 {median20:.4}; block errors of both",
                 ours.mean, p.width, ours.median
             )),
         );
         let ratio = std20 / ours.std;
+        let ratio_err = ratio * (std20_err / std20).hypot(ours.std_err / ours.std);
         let far = paper.far_larger_ratio.unwrap_or(2.0);
         doc.compare(
-            Comparison::trend(
+            Comparison::claim(
                 format!(
                     "std of k_l: Fig. 12 (w = {w20}) over Fig. 11 (w = {})",
                     p.width
                 ),
                 "",
                 ratio,
+                Some(ratio_err),
                 "Fig. 12: far larger swings than Fig. 11",
-                ratio >= far,
+                Rule::above(
+                    far,
+                    format!("far larger swings on the narrow table: std ratio >= {far}"),
+                ),
             )
+            .from_points([point.clone()])
             .with_note(format!(
-                "std {:.4} (w = {w20}) and {:.4} (w = {}); reproduced if the ratio is at least \
-                 {far} (our reading of 'far larger')",
+                "std {:.4} (w = {w20}) and {:.4} (w = {})",
                 std20, ours.std, p.width
             )),
         );
         doc.compare(
-            Comparison::trend(
+            Comparison::claim(
                 format!(
                     "fraction of time k_l < {:e}: Fig. 11 minus Fig. 12",
                     p.zero_energy
                 ),
                 "",
                 ours.zero_fraction - zero20,
+                Some(ours.zero_fraction_err.hypot(zero20_err)),
                 "long spells at k_l = 0 on the wide table, not on the narrow one",
-                ours.zero_fraction > zero20,
+                Rule::above(
+                    0.0,
+                    "more time at k_l = 0 on the wide table: difference > 0",
+                ),
             )
+            .from_points([point])
             .with_note(format!(
-                "{:.3} (w = {}) and {:.3} (w = {w20}); reproduced if larger on the wide table",
+                "{:.3} (w = {}) and {:.3} (w = {w20})",
                 ours.zero_fraction, p.width, zero20
             )),
         );

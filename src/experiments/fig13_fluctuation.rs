@@ -7,7 +7,7 @@ use super::common::{increasing, mean_sem};
 use super::width_interval_sweep::{config_error, run_sweep, WidthSweep};
 use crate::analysis::fluctuation;
 use crate::experiment::{
-    plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table,
+    plot, Comparison, Experiment, ExperimentError, ResultDoc, Rule, RunContext, Table,
 };
 use serde::Deserialize;
 
@@ -128,7 +128,7 @@ impl Experiment for Fig13 {
                     .with_note(format!(
                         "{reps} replica(s){}; first half of each series: {:.3}",
                         if reps == 1 {
-                            " (no spread, error 0)"
+                            " (no spread: error not known)"
                         } else {
                             ", error: standard error over replicas"
                         },
@@ -138,17 +138,24 @@ impl Experiment for Fig13 {
             doc.number(format!("f_w{w}"), f[k]);
             doc.number(format!("f_w{w}_first_half"), f_half[k]);
         }
+        let last = f.len() - 1;
         doc.compare(
-            Comparison::trend(
+            Comparison::claim(
                 "f(w) increasing with w",
                 "",
-                f.last().copied().unwrap_or(0.0) - f[0],
+                f[last] - f[0],
+                Some(f_err[last].hypot(f_err[0])),
                 "grows with w",
-                increasing(&f),
+                Rule::above(0.0, "f grows with w: f(largest w) - f(smallest w) > 0"),
             )
+            .from_points([
+                format!("w={}", sweep.widths[last]),
+                format!("w={}", sweep.widths[0]),
+            ])
             .with_note(format!(
-                "ours: f at the largest w minus f at the smallest; reproduced if f rises at every \
-                 step in w; {}",
+                "ours: f at the largest w minus f at the smallest, errors over replicas; f rises \
+                 at every step in w: {}; {}",
+                increasing(&f),
                 sweep.note()
             )),
         );

@@ -13,7 +13,7 @@
 use super::fig05_alpha_vs_interval::alpha_reference_lines;
 use crate::analysis::{collapse_spread, CollapseSpread, CurvePoints};
 use crate::experiment::{
-    plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table,
+    plot, Comparison, Experiment, ExperimentError, ResultDoc, Rule, RunContext, Table,
 };
 use serde::Deserialize;
 
@@ -52,6 +52,10 @@ struct WidthCurve {
     f_w: f64,
     t_a: f64,
 }
+
+/// The largest spread after / spread before rescaling that counts as a collapse: rescaling must
+/// remove at least half the spread between the curves.
+const COLLAPSE_RATIO: f64 = 0.5;
 
 impl Experiment for Fig14 {
     fn name(&self) -> &'static str {
@@ -253,19 +257,23 @@ impl Experiment for Fig14 {
         let collapse = match (before.rms, after.rms) {
             (Some(b), Some(a)) if b > 0.0 => {
                 let (ratio, err) = ratio_with_error(a, after.n_pairs, b, before.n_pairs);
-                Comparison::trend(
+                Comparison::claim(
                     "spread after / spread before rescaling",
                     "",
                     ratio,
+                    Some(err),
                     "the curves for different w collapse",
-                    ratio + 2.0 * err < 1.0,
+                    Rule::below(
+                        COLLAPSE_RATIO,
+                        format!(
+                            "the curves collapse: rescaling removes at least half the spread \
+                             (ratio < {COLLAPSE_RATIO})"
+                        ),
+                    ),
                 )
-                .with_err(err)
                 .with_note(format!(
-                    "reproduced if the ratio is below 1 by more than 2 of its standard errors \
-                     (each spread a root mean square of n differences, counted from both \
-                     curves of a pair: relative error ~ 1/sqrt(n)); before {b:.3} ({}), after \
-                     {a:.3} ({})",
+                    "each spread a root mean square of n differences, counted from both curves \
+                     of a pair: relative error ~ 1/sqrt(n); before {b:.3} ({}), after {a:.3} ({})",
                     describe(&before),
                     describe(&after)
                 ))

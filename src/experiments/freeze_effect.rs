@@ -199,7 +199,7 @@ impl Experiment for FreezeEffect {
                 block_stat(ts, nb, block_mean("n_table"))?,
                 block_stat(ts, nb, mean_slope)?,
                 block_stat(ts, nb, mean_p)?,
-                (fs.fit.alpha, fs.fit.alpha_stderr),
+                (fs.fit.alpha, fs.alpha_err()),
                 block_stat(ts, nb, awake)?,
             ]);
         }
@@ -258,13 +258,15 @@ impl Experiment for FreezeEffect {
                     z
                 ));
                 doc.compare(
-                    Comparison::trend(
+                    Comparison::claim(
                         format!("{on_name} - {off_name}: {name}"),
                         *unit,
                         pair.diff(),
-                        format!("changes nothing beyond {} sigma (issues 5, 7)", p.max_z),
-                        ok,
+                        Some(pair.sigma()),
+                        "changes nothing that matters (our check)",
+                        super::common::no_change_rule(name, unit, pair.off.0),
                     )
+                    .as_check()
                     .with_note(format!(
                         "{off_name} {:.4} +- {:.4}, {on_name} {:.4} +- {:.4}; difference {:.4} \
                          +- {:.4} (z = {:.2})",

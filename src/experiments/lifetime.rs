@@ -12,7 +12,7 @@ use super::common::mean_sem;
 use super::width_interval_sweep::{config_error, run_sweep, WidthSweep};
 use crate::analysis::avalanche_runs;
 use crate::experiment::{
-    plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table,
+    plot, Comparison, Experiment, ExperimentError, ResultDoc, Rule, RunContext, Table,
 };
 use serde::Deserialize;
 
@@ -34,8 +34,10 @@ struct Params {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PaperValues {
-    /// "about 3 to 4".
+    /// "about 3 to 4" [sqrt(d/g)].
     t_a: [f64; 2],
+    /// "T_a independent of w": the largest |T_a(w_max) - T_a(w_min)| that counts [sqrt(d/g)].
+    independent_within: f64,
 }
 
 impl Experiment for Lifetime {
@@ -74,8 +76,12 @@ impl Experiment for Lifetime {
         let mut doc = ResultDoc::new();
         for (k, reps) in tables.iter().enumerate() {
             let mut lifetimes = Vec::new();
+            // Each replica's own mean lifetime: the error comes from the replicas, not from the
+            // avalanches of one run, which cluster in time.
+            let mut per_replica = Vec::new();
             let mut cut = 0;
             for t in reps {
+                let first = lifetimes.len();
                 for (&len, &c) in t.values("samples")?.iter().zip(t.values("cut")?) {
                     if c != 0.0 {
                         cut += 1;
@@ -83,16 +89,18 @@ impl Experiment for Lifetime {
                         lifetimes.push(len * sweep.sample_dt);
                     }
                 }
+                if lifetimes.len() > first {
+                    per_replica.push(mean_sem(&lifetimes[first..]).0);
+                }
             }
             let w = sweep.widths[k];
-            let (mean, err) = if lifetimes.is_empty() {
-                (f64::NAN, None)
+            let (mean, err) = if per_replica.is_empty() {
+                (f64::NAN, f64::NAN)
             } else {
-                let (m, e) = mean_sem(&lifetimes);
-                (m, (lifetimes.len() >= 2).then_some(e))
+                mean_sem(&per_replica)
             };
             ta.push(mean);
-            ta_err.push(err.unwrap_or(0.0));
+            ta_err.push(err);
             n_runs.push(lifetimes.len() as f64);
             n_cut.push(cut as f64);
             let cmp = if mean.is_finite() {
@@ -100,38 +108,49 @@ impl Experiment for Lifetime {
                     format!("T_a, w = {w}"),
                     "sqrt(d/g)",
                     mean,
-                    err,
+                    Some(err),
                     (paper.t_a[0], paper.t_a[1]),
                     "about 3 to 4",
                 )
+                .from_points([format!("w={w}")])
             } else {
                 Comparison::info(format!("T_a, w = {w}"), "sqrt(d/g)", mean)
             };
             doc.compare(cmp.with_note(format!(
-                "{} avalanches ({cut} cut by the series ends, left out); {} replica(s)",
+                "{} avalanches ({cut} cut by the series ends, left out); mean and error over {} \
+                 replica(s)' own mean lifetimes",
                 lifetimes.len(),
-                sweep.replicas[k]
+                per_replica.len()
             )));
             doc.number(format!("T_a_w{w}"), mean);
         }
         let found: Vec<f64> = ta.iter().copied().filter(|t| t.is_finite()).collect();
         let (m, _) = mean_sem(&found);
-        let spread = found.iter().cloned().fold(f64::MIN, f64::max)
-            - found.iter().cloned().fold(f64::MAX, f64::min);
-        let err = ta_err.iter().cloned().fold(0.0, f64::max);
+        let last = ta.len() - 1;
         doc.compare(
-            Comparison::trend(
-                "max - min of T_a over w",
+            Comparison::claim(
+                format!(
+                    "T_a(w = {}) - T_a(w = {})",
+                    sweep.widths[last], sweep.widths[0]
+                ),
                 "sqrt(d/g)",
-                spread,
+                ta[last] - ta[0],
+                Some(ta_err[last].hypot(ta_err[0])),
                 "independent of w",
-                found.len() == ta.len() && spread <= (3.0 * err).max(0.1 * m),
+                Rule::near(
+                    0.0,
+                    paper.independent_within,
+                    format!(
+                        "T_a independent of w: |T_a(largest w) - T_a(smallest w)| < {}",
+                        paper.independent_within
+                    ),
+                ),
             )
-            .with_note(format!(
-                "reproduced if the spread is within 3 standard errors (the largest) or 10% of \
-                 the mean; {}",
-                sweep.note()
-            )),
+            .from_points([
+                format!("w={}", sweep.widths[last]),
+                format!("w={}", sweep.widths[0]),
+            ])
+            .with_note(sweep.note()),
         );
         doc.number("T_a_mean_over_w", m);
         if ta.iter().any(|t| !t.is_finite()) {

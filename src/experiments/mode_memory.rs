@@ -15,7 +15,7 @@
 use super::feed_stop::{stop_events, FeedStop};
 use crate::analysis::{mode_before_after, Mode, ModeParams, Share, TransitionTable};
 use crate::experiment::{
-    plot, Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table, Task,
+    plot, Comparison, Experiment, ExperimentError, ResultDoc, Rule, RunContext, Table, Task,
 };
 use serde::Deserialize;
 use std::fmt::Write as _;
@@ -121,8 +121,13 @@ struct StopRecord {
     onset: f64,
 }
 
-/// A table cell against the paper's percentage: agrees when the paper's value is inside our 95%
-/// Wilson interval.
+/// How far (percentage points) our share of a table cell may lie from the paper's and still
+/// count as the same: the effect size the mode-memory cells are decided at.
+pub const SHARE_TOLERANCE: f64 = 15.0;
+
+/// A table cell against the paper's percentage: the same share within [`SHARE_TOLERANCE`]
+/// points, decided with our sampling error (from the 95% Wilson interval's half-width) and the
+/// paper's (binomial, from its stop count) combined.
 fn cell(
     quantity: String,
     share: Share,
@@ -135,28 +140,29 @@ fn cell(
             .with_paper_text(format!("{paper}% of {paper_total}"))
             .with_note("no stops in this row");
     };
-    let inside = paper >= p.ci95_low - 1e-9 && paper <= p.ci95_high + 1e-9;
-    let mut c = Comparison::value(quantity, "%", p.percent, None, paper, 0.0)
-        .with_paper_text(format!("{paper}% of {paper_total}"))
-        .with_note(format!(
-            "{} of {total} stops; 95% Wilson interval [{:.0}, {:.0}]%; agreement read as the \
-             paper's value inside it",
-            share.count, p.ci95_low, p.ci95_high
-        ));
-    c.verdict = if inside {
-        crate::experiment::result::AGREES.to_string()
-    } else {
-        let near = if paper < p.ci95_low {
-            p.ci95_low
-        } else {
-            p.ci95_high
-        };
-        format!(
-            "disagrees by {:+.0} points (paper outside our 95% interval)",
-            near - paper
-        )
-    };
-    c
+    let ours_se = (p.ci95_high - p.ci95_low) / (2.0 * crate::experiment::result::Z95);
+    let q = paper / 100.0;
+    let paper_se = 100.0 * (q * (1.0 - q) / paper_total as f64).sqrt();
+    Comparison::claim(
+        quantity,
+        "%",
+        p.percent,
+        Some(ours_se.hypot(paper_se)),
+        format!("{paper}% of {paper_total}"),
+        Rule::near(
+            paper,
+            SHARE_TOLERANCE,
+            format!(
+                "the paper's share: within {SHARE_TOLERANCE} points of {paper}% (our and the \
+                 paper's sampling errors combined)"
+            ),
+        ),
+    )
+    .with_note(format!(
+        "{} of {total} stops; our 95% Wilson interval [{:.0}, {:.0}]%; the paper's own error \
+         {paper_se:.1} points",
+        share.count, p.ci95_low, p.ci95_high
+    ))
 }
 
 impl Experiment for ModeMemory {
@@ -321,42 +327,58 @@ impl Experiment for ModeMemory {
             ),
         ];
         if !at_paper {
-            for cmp in &mut cells {
-                cmp.verdict = "n/a (not the paper's w and T)".into();
-            }
+            cells = cells
+                .into_iter()
+                .map(|c| {
+                    Comparison::info(c.quantity, c.unit, c.ours)
+                        .with_note(format!("not the paper's w and T; {}", c.note))
+                })
+                .collect();
         }
         for cmp in cells {
             doc.compare(cmp);
         }
         // The paper's reading: a mode rarely turns into the other one (memory), and CS mostly
         // stays CS.
-        let memory = m.total > 0 && m.same.count > m.other.count;
+        // Same minus other share of the stops from a mode: multinomial error of a difference of
+        // two cells, sqrt((p1 + p2 - (p1 - p2)^2) / n).
+        let (p1, p2) = (pct(m.same) / 100.0, pct(m.other) / 100.0);
+        let diff_se = 100.0 * ((p1 + p2 - (p1 - p2).powi(2)) / m.total as f64).sqrt();
         doc.compare(
-            Comparison::trend(
+            Comparison::claim(
                 "from a mode: same-mode share minus other-mode share",
                 "%",
                 pct(m.same) - pct(m.other),
+                Some(if m.total > 0 { diff_se } else { f64::NAN }),
                 "same mode 56% against the other mode 2%: the mode is remembered",
-                memory,
+                Rule::above(
+                    0.0,
+                    "the mode is remembered: more stops return to it than to the other",
+                ),
             )
             .with_note(format!(
-                "reproduced if more stops return to the same mode than to the other; {} stops \
-                 from a mode",
+                "{} stops from a mode; multinomial error of the difference",
                 m.total
             )),
         );
+        let cs = c.competitive.proportion;
+        let cs_claim = Comparison::claim(
+            "from CS: CS share",
+            "%",
+            pct(c.competitive),
+            Some(f64::NAN),
+            "CS 73%: CS mostly stays CS",
+            Rule::above(
+                50.0,
+                "CS mostly stays CS: more than half of the stops from CS",
+            ),
+        );
         doc.compare(
-            Comparison::trend(
-                "from CS: CS share",
-                "%",
-                pct(c.competitive),
-                "CS 73%: CS mostly stays CS",
-                c.total > 0 && 2 * c.competitive.count > c.total,
-            )
-            .with_note(format!(
-                "reproduced if more than half of the {} stops from CS are CS after the resume",
-                c.total
-            )),
+            match cs {
+                Some(p) => cs_claim.with_interval(p.ci95_low, p.ci95_high),
+                None => cs_claim,
+            }
+            .with_note(format!("{} stops from CS; 95% Wilson interval", c.total)),
         );
         // What a "no memory" table would give: the after-mode of a stop drawn from the overall
         // distribution of after-modes.

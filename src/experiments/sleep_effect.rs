@@ -402,7 +402,7 @@ impl Experiment for SleepEffect {
                     .collect::<Result<_, _>>()?;
                 let fs = FittedSpectrum::of(&series, st.sample_dt, p.spectrum.fit)?;
                 curves.push(fs.curve(&format!("x_top, sleeping {mode}"), None));
-                fits.push((fs.fit.alpha, fs.fit.alpha_stderr));
+                fits.push((fs.fit.alpha, fs.alpha_err()));
             }
             rows.push((
                 format!("alpha of x_top, w = {}, T = {}", st.width, st.feed_interval),
@@ -575,16 +575,15 @@ impl Experiment for SleepEffect {
                 }
             }
             doc.compare(
-                Comparison::trend(
+                Comparison::claim(
                     format!("on - off: {q}"),
                     unit.clone(),
                     v.diff(),
-                    format!(
-                        "sleeping changes nothing beyond {} sigma (issue 7)",
-                        p.max_z
-                    ),
-                    ok,
+                    Some(v.sigma()),
+                    "sleeping changes nothing that matters (our check)",
+                    super::common::no_change_rule(q, unit, v.off.0),
                 )
+                .as_check()
                 .with_note(format!(
                     "off {:.4} +- {:.4}, on {:.4} +- {:.4}; difference {:.4} +- {:.4} (z = {:.2})",
                     v.off.0,

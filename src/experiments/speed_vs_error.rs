@@ -692,6 +692,7 @@ impl Experiment for SpeedVsError {
                             paper_e,
                             paper.e_tolerance,
                         )
+                        .as_check()
                         .with_note(format!(
                             "exact solution of the contact ODE {:.4}; worst relative error over \
                              partners, sizes and touching phases at t_c/{k}: {:.2}%",
@@ -945,7 +946,7 @@ impl Experiment for SpeedVsError {
                     .map(|t| t.values("x_top").map(<[f64]>::to_vec))
                     .collect::<Result<_, _>>()?;
                 let fs = FittedSpectrum::of(&series, c.sample_dt, c.fit)?;
-                fits.push((fs.fit.alpha, fs.fit.alpha_stderr));
+                fits.push((fs.fit.alpha, fs.alpha_err()));
             }
             let d: Vec<(f64, f64)> = fits.iter().map(|&f| diff(f, fits[c_ref_i])).collect();
             let t = Table::new()

@@ -183,12 +183,13 @@ impl Experiment for DemoWalk {
             Comparison::value("msd ratio", "", mean, Some(err), paper_slope, 0.5)
                 .with_note("mean over periods"),
         );
-        doc.compare(Comparison::trend(
+        doc.compare(Comparison::claim(
             "msd ratio independent of T",
             "",
             msd[msd.len() - 1] - msd[0],
+            Some(msd_err[msd.len() - 1].hypot(msd_err[0])),
             "independent of T",
-            true,
+            Rule::near(0.0, 0.5, "independent of T: |difference| < 0.5"),
         ));
         doc.number("msd_ratio.mean", mean);
         for (period, m) in p.periods.iter().zip(&msd) {
