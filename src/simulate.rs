@@ -119,6 +119,89 @@ pub fn prepared_scene<D: TableDim>(
     Ok(scene)
 }
 
+/// The cache key of the steady pile ([`steady_scene`]) a config grows to in `grow` time units,
+/// and the seed of the pile it grows from: what determines that pile (the prepared pile's
+/// settings, the feeding, the contact law, the time step, sleeping, `grow`) and not the
+/// replica's seed, warm-up, length or sampling. The seed is taken from the key's hash, so every
+/// replica of a point branches from the same pile.
+pub fn steady_key(cfg: &SceneConfig, grow: f64) -> (String, u64) {
+    let mut plain = cfg.clone();
+    plain.seed = 0;
+    let key = serde_json::json!({
+        "state_version": crate::dem::state::VERSION,
+        "pile": pile_key(&plain),
+        "release_height": cfg.release_height,
+        "feed_interval": cfg.feed_interval,
+        "release": cfg.release,
+        "feed": cfg.feed,
+        "sleep": cfg.sleep,
+        "sort_steps": cfg.sort_steps,
+        "grow": grow,
+    });
+    let hash = Sha256::digest(key.to_string().as_bytes());
+    let hex: String = hash.iter().take(8).map(|b| format!("{b:02x}")).collect();
+    let seed = u64::from_le_bytes(hash[8..16].try_into().expect("8 bytes"));
+    (
+        format!(
+            "steady-{}d-w{}-T{}-grow{}-{hex}",
+            cfg.dim, cfg.width, cfg.feed_interval, grow
+        ),
+        seed,
+    )
+}
+
+/// One steady pile grown at a time in this process: the replicas of a point that need the same
+/// pile wait for the first to grow it, then read it.
+static STEADY_LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// The steady pile of `cfg`: the prepared pile ([`prepared_scene`]) fed at `cfg`'s interval for
+/// `grow` time units with the random stream of the prepared pile's own seed (not a replica's),
+/// saved in `cache_dir` as `<steady_key>.json` and reused by every replica and experiment with
+/// the same settings. The caller re-seeds it per replica and feeds a decorrelation time before
+/// sampling, so replicas share one growth instead of each growing its own pile. Like a prepared
+/// pile, a freshly grown one is saved and continued from its saved state.
+pub fn steady_scene<D: TableDim>(
+    cfg: &SceneConfig,
+    grow: f64,
+    cache_dir: &Path,
+) -> Result<Scene<D>, DemError> {
+    cfg.validate()?;
+    if !(grow.is_finite() && grow >= 0.0) {
+        return Err(DemError::config("grow", grow, "a time >= 0 [sqrt(d/g)]"));
+    }
+    let (key, seed) = steady_key(cfg, grow);
+    let path = cache_dir.join(format!("{key}.json"));
+    let text = {
+        let _one = STEADY_LOCK.lock().unwrap_or_else(|e| e.into_inner());
+        if path.exists() {
+            std::fs::read(&path).map_err(|e| DemError::io(&path, e))?
+        } else {
+            let mut grow_cfg = cfg.clone();
+            grow_cfg.seed = seed;
+            let mut scene = prepared_scene::<D>(&grow_cfg, cache_dir)?;
+            scene.run(grow, cfg.sample_dt, |_| {})?;
+            let text = SceneState::capture(&scene, &grow_cfg).to_text();
+            write_atomic(&path, text.as_bytes()).map_err(|e| DemError::Write {
+                path: path.clone(),
+                message: e.to_string(),
+            })?;
+            text.into_bytes()
+        }
+    };
+    let state = SceneState::<D>::from_text(&text, &path).map_err(|e| match e {
+        DemError::State { path, message } => DemError::State {
+            message: format!("{message} (a cached steady pile: delete the file to regrow it)"),
+            path,
+        },
+        other => other,
+    })?;
+    let mut scene = state.restore();
+    scene.feeder = Scene::<D>::feeder_from(cfg, scene.world.t);
+    scene.world.set_sleep(cfg.sleep);
+    scene.world.sort_every = cfg.sort_steps;
+    Ok(scene)
+}
+
 /// [`prepared_scene`] for 2D.
 pub fn prepared_scene_2d(cfg: &SceneConfig, cache_dir: &Path) -> Result<Scene<D2>, DemError> {
     prepared_scene::<D2>(cfg, cache_dir)

@@ -683,7 +683,10 @@ fn report_collects_comparisons_plots_and_not_run_experiments() {
         html.contains("independent of T: |difference| &lt; 0.5"),
         "each claim with its rule"
     );
-    assert!(md.contains("claims of the paper: **"), "counts lead the Markdown summary");
+    assert!(
+        md.contains("claims of the paper: **"),
+        "counts lead the Markdown summary"
+    );
     assert!(html.contains("make demo PROFILE=ci"));
     assert!(html.contains("<svg"), "SVG inlined");
     assert!(

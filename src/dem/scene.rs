@@ -121,6 +121,18 @@ impl<D: Dim> Scene<D> {
         }
     }
 
+    /// The same scene with its random stream restarted from `rng_seed` (a replica branching from a
+    /// shared pile: its fed grains are its own from the first on). Table, removal height and feed
+    /// statistics are kept; a grain announced but not yet placed is forgotten.
+    pub fn reseeded(self, rng_seed: u64) -> Self {
+        let (table_top, kill_height, stats) = (self.table_top, self.kill_height, self.stats);
+        let mut scene = Scene::from_world(self.world, self.width, self.feeder, rng_seed);
+        scene.table_top = table_top;
+        scene.kill_height = kill_height;
+        scene.stats = stats;
+        scene
+    }
+
     /// The seed of the random stream (as given to [`Scene::from_world`]).
     pub fn rng_seed(&self) -> u64 {
         self.rng_seed

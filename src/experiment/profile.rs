@@ -57,19 +57,29 @@ pub enum Profile {
     /// The default: the paper's qualitative result on 2 cores in at most 30 minutes.
     #[default]
     Quick,
+    /// The least computation that decides each claim quick leaves undecided, run on a 2-core
+    /// machine over several sittings; only experiments with such a claim have a `[decide]`
+    /// table.
+    Decide,
     /// The paper's own sizes.
     Paper,
 }
 
 impl Profile {
     /// All profiles, smallest first.
-    pub const ALL: [Profile; 3] = [Profile::Ci, Profile::Quick, Profile::Paper];
+    pub const ALL: [Profile; 4] = [Profile::Ci, Profile::Quick, Profile::Decide, Profile::Paper];
+
+    /// Whether every experiment config must have this profile's table (`[decide]` is optional).
+    pub fn required(self) -> bool {
+        self != Profile::Decide
+    }
 
     /// The lowercase name used in files, directories and on the command line.
     pub fn as_str(self) -> &'static str {
         match self {
             Profile::Ci => "ci",
             Profile::Quick => "quick",
+            Profile::Decide => "decide",
             Profile::Paper => "paper",
         }
     }
@@ -87,16 +97,17 @@ impl FromStr for Profile {
         match s.trim().to_ascii_lowercase().as_str() {
             "ci" => Ok(Profile::Ci),
             "quick" => Ok(Profile::Quick),
+            "decide" => Ok(Profile::Decide),
             "paper" => Ok(Profile::Paper),
             other => Err(ExperimentError::Usage(format!(
-                "unknown profile `{other}`; allowed: ci, quick, paper"
+                "unknown profile `{other}`; allowed: ci, quick, decide, paper"
             ))),
         }
     }
 }
 
 /// The top-level tables a config file may have.
-pub const TOP_LEVEL_TABLES: [&str; 4] = ["ci", "quick", "paper", "paper_values"];
+pub const TOP_LEVEL_TABLES: [&str; 5] = ["ci", "quick", "decide", "paper", "paper_values"];
 
 /// Where experiment configs live: `$SANDPILE_EXPERIMENTS_DIR` if set and non-empty, else
 /// `<crate dir>/experiments` (the crate dir fixed at compile time by `CARGO_MANIFEST_DIR`) if that
@@ -183,8 +194,8 @@ impl ExperimentConfig {
                     key,
                     key,
                     format!(
-                        "unknown top-level key `{key}`; allowed tables: [ci], [quick], [paper], \
-                         [paper_values]"
+                        "unknown top-level key `{key}`; allowed tables: [ci], [quick], [decide], \
+                         [paper], [paper_values]"
                     ),
                 ));
             }
@@ -213,7 +224,8 @@ impl ExperimentConfig {
                     "-",
                     format!(
                         "the file has no [{name}] table (it has: {}); every experiment config \
-                         needs [ci], [quick] and [paper]",
+                         needs [ci], [quick] and [paper], and [decide] where quick leaves a claim \
+                         undecided",
                         if present.is_empty() {
                             "none".to_string()
                         } else {
@@ -326,12 +338,23 @@ impl ExperimentConfig {
 }
 
 /// Checks that every profile of `<dir>/<experiment>.toml` deserialises into `P` (for a test that
-/// all configs are well formed). Returns the three parameter values, smallest profile first.
+/// all configs are well formed). Returns the parameter values of the profiles the file has,
+/// smallest profile first ([ci], [quick], [decide] if present, [paper]).
 pub fn check_all_profiles<P: DeserializeOwned>(dir: &Path, experiment: &str) -> Result<Vec<P>> {
+    let has_decide = has_profile(dir, experiment, Profile::Decide);
     Profile::ALL
         .iter()
+        .filter(|p| p.required() || has_decide)
         .map(|&p| ExperimentConfig::load(dir, experiment, p)?.params::<P>())
         .collect()
+}
+
+/// Whether `<dir>/<experiment>.toml` has a `[profile]` table (false if it cannot be read).
+pub fn has_profile(dir: &Path, experiment: &str, profile: Profile) -> bool {
+    std::fs::read_to_string(config_path(dir, experiment))
+        .ok()
+        .and_then(|t| t.parse::<toml::Table>().ok())
+        .is_some_and(|t| t.contains_key(profile.as_str()))
 }
 
 /// A map visitor that deserialises only the value under `key` and skips the others, so errors
@@ -445,7 +468,10 @@ lifetime = \"about 3 to 4\"
         }
         assert_eq!("QUICK".parse::<Profile>().unwrap(), Profile::Quick);
         let e = "fast".parse::<Profile>().unwrap_err().to_string();
-        assert!(e.contains("fast") && e.contains("ci, quick, paper"), "{e}");
+        assert!(
+            e.contains("fast") && e.contains("ci, quick, decide, paper"),
+            "{e}"
+        );
         assert_eq!(Profile::default(), Profile::Quick);
     }
 

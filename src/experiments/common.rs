@@ -5,8 +5,11 @@
 use crate::analysis::{self, fit_power_law, log_bin, FitWindow, SpectrumPlan};
 use crate::dem::config::{FeedPoint, PileConfig, Release, SceneConfig};
 use crate::dem::D2;
-use crate::experiment::{plot, scene_size, ExperimentError, Table, TaskSize};
-use crate::simulate::{pile_cache_dir, run_checkpointed, RunOutput};
+use crate::experiment::result::format_number;
+use crate::experiment::{plot, scene_size, Comparison, ExperimentError, Rule, Table, TaskSize};
+use crate::simulate::{
+    pile_cache_dir, run_checkpointed, run_from, steady_scene, RunOutput, RunSource,
+};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -82,6 +85,35 @@ impl PileRun {
         resume: &Path,
     ) -> Result<RunOutput<crate::dem::D2>, ExperimentError> {
         run_resumable(self.config(seed)?, resume, "pile run")
+    }
+
+    /// Like [`PileRun::observables`], but branched from the point's steady pile: the prepared
+    /// pile fed for `grow` time units once ([`crate::simulate::steady_scene`], shared by every
+    /// replica of the point), re-seeded with `seed` (the fed grains' diameters are this
+    /// replica's from the first one on), fed for the warm-up (the decorrelation time), then
+    /// sampled. `grow` = None is [`PileRun::observables`] itself. Checkpoints in `resume`.
+    pub fn observables_grown(
+        &self,
+        seed: u64,
+        resume: &Path,
+        grow: Option<f64>,
+    ) -> Result<Table, ExperimentError> {
+        let Some(grow) = grow else {
+            return self.observables(seed, resume);
+        };
+        let mut cfg = self.config(seed)?;
+        cfg.checkpoint_every = Some(task_checkpoint_every(cfg.warmup, cfg.duration));
+        let cache = pile_cache_dir();
+        let start = || Ok(steady_scene::<D2>(&cfg, grow, &cache)?.reseeded(seed));
+        let source = RunSource {
+            start: &start,
+            rng_seed: seed,
+            extra_columns: &[],
+            extra: &|_| Vec::new(),
+        };
+        Ok(run_from::<D2>(&cfg, &source, Some(resume))
+            .map_err(|e| ExperimentError::wrap("pile run from the steady pile", e))?
+            .series)
     }
 
     /// The run's size for cost estimates: initial grains x steps ([`scene_size`]).
@@ -259,6 +291,83 @@ pub fn mean_sem(v: &[f64]) -> (f64, f64) {
     }
     let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
     (mean, (var / n).sqrt())
+}
+
+/// The largest relative change of the grain count between the halves of a sampled series that
+/// counts as a steady pile ([`steady_state`]).
+pub const STEADY_DRIFT: f64 = 0.02;
+
+/// The steady-state check of a fed pile's sampled runs `tables` (one per replica, with an
+/// `n_grains` column; `None` without one): the mean grain count of each series' second half
+/// minus its first, averaged over replicas, against its error (each half's block error, blocks
+/// of 5 correlation times of the grain count, combined over replicas; from 4 replicas at least
+/// their spread). Steady if |drift| < [`STEADY_DRIFT`] of the mean count; a growing pile is not
+/// the paper's steady state. `label` names the point, `point` its task point.
+pub fn steady_state(label: &str, point: Option<&str>, tables: &[Table]) -> Option<Comparison> {
+    use crate::analysis::blocks::{block_len, block_means, correlation_samples, mean_and_error};
+    let mut drifts = Vec::new();
+    let mut errs = Vec::new();
+    let mut total = 0.0;
+    let mut count = 0usize;
+    for t in tables {
+        let n = t.values("n_grains").ok()?;
+        if n.len() < 4 {
+            return None;
+        }
+        let half = n.len() / 2;
+        let len = block_len(correlation_samples(n));
+        let (_, e1) = mean_and_error(&block_means(&n[..half], len));
+        let (_, e2) = mean_and_error(&block_means(&n[half..], len));
+        let (a, b) = (
+            n[..half].iter().sum::<f64>() / half as f64,
+            n[half..].iter().sum::<f64>() / (n.len() - half) as f64,
+        );
+        drifts.push(b - a);
+        errs.push(e1.hypot(e2));
+        total += n.iter().sum::<f64>();
+        count += n.len();
+    }
+    if drifts.is_empty() {
+        return None;
+    }
+    let r = drifts.len() as f64;
+    let drift = drifts.iter().sum::<f64>() / r;
+    let blocks = errs.iter().map(|e| e * e).sum::<f64>().sqrt() / r;
+    let err = if drifts.len() >= 4 {
+        blocks.max(mean_sem(&drifts).1)
+    } else {
+        blocks
+    };
+    let grains = total / count as f64;
+    let z = drift / err;
+    let c = Comparison::claim(
+        format!("steady state: grains, second half minus first, {label}"),
+        "1",
+        drift,
+        Some(err),
+        "a steady pile (the paper samples steady piles)",
+        Rule::near(
+            0.0,
+            STEADY_DRIFT * grains,
+            format!(
+                "steady: |drift| < {} grains ({}% of the mean {:.0})",
+                format_number(STEADY_DRIFT * grains),
+                100.0 * STEADY_DRIFT,
+                grains
+            ),
+        ),
+    )
+    .as_check()
+    .with_note(format!(
+        "{} replica(s); drift over its error {:.1}; errors from blocks of 5 correlation times of \
+         the grain count",
+        drifts.len(),
+        z
+    ));
+    Some(match point {
+        Some(p) => c.from_points([p]),
+        None => c,
+    })
 }
 
 /// The effect size below which an engine shortcut (sleeping, freezing, a coarser time step)

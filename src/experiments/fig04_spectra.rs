@@ -40,6 +40,10 @@ pub(crate) struct Params {
     /// Time step [sqrt(d/g)]; absent: the default.
     #[serde(default)]
     pub dt: Option<f64>,
+    /// Grow the pile once for this long and branch the replicas from it, the warm-up being
+    /// their decorrelation time ([`PileRun::observables_grown`]) [sqrt(d/g)]. Default: none.
+    #[serde(default)]
+    pub grow: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -94,7 +98,9 @@ impl Experiment for Fig04 {
                 Task::with_data(POINT, r, pile.clone()).sized(size)
             })
             .collect();
-        let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed, t.resume_dir))?;
+        let tables = ctx.run_tasks(tasks, |t| {
+            t.data.observables_grown(t.seed, t.resume_dir, p.grow)
+        })?;
         let x_top: Vec<Vec<f64>> = tables
             .iter()
             .map(|t| t.values("x_top").map(<[f64]>::to_vec))
@@ -167,6 +173,10 @@ impl Experiment for Fig04 {
             Comparison::info("alpha(x_top) - alpha(K)", "", diff)
         };
         doc.compare(same);
+        let label = format!("w = {}, T = {}", p.width, p.feed_interval);
+        if let Some(c) = super::common::steady_state(&label, Some(POINT), &tables) {
+            doc.compare(c);
+        }
         ctx.write_result(&doc)?;
         Ok(())
     }

@@ -35,8 +35,13 @@ const MIN_FIT_POINTS: usize = 8;
 struct Params {
     /// Release height H [d]. Required. Paper: 20 (Fig. 4's H must be the same).
     release_height: f64,
-    /// Feeding before sampling [sqrt(d/g)]. Required.
+    /// Feeding before sampling [sqrt(d/g)]. Required. With `grow`, the replicas' decorrelation
+    /// time after branching from the grown pile.
     warmup: f64,
+    /// Grow each (w, T) pile once for this long and branch its replicas from it
+    /// ([`SweepRuns::grow`]) [sqrt(d/g)]. Default: none (each replica grows its own).
+    #[serde(default)]
+    grow: Option<f64>,
     /// Sample interval [sqrt(d/g)]. Required. Fig. 4: 1.
     sample_dt: f64,
     /// Fit window [f_lo, f_hi] [1/sqrt(d/g)]. Required. Paper: [0.0005, 0.01].
@@ -189,6 +194,7 @@ impl Experiment for Fig05 {
             release_height: p.release_height,
             warmup: p.warmup,
             sample_dt: p.sample_dt,
+            grow: p.grow,
         };
         let mut sweep = Vec::new();
         for c in &p.curves {
@@ -203,9 +209,17 @@ impl Experiment for Fig05 {
                 });
             }
         }
-        let tables = run_sweep(ctx, &runs, &sweep, |run: &PileRun, seed, resume| {
-            run.observables(seed, resume)
+        let tables = run_sweep(ctx, &runs, &sweep, |run: &PileRun, seed, resume, grow| {
+            run.observables_grown(seed, resume, grow)
         })?;
+        let steady: Vec<Comparison> = sweep
+            .iter()
+            .zip(&tables)
+            .filter_map(|(sp, reps)| {
+                let label = format!("w = {}, T = {}", sp.width, sp.feed_interval);
+                super::common::steady_state(&label, Some(&sp.label), reps)
+            })
+            .collect();
         let mut points = Vec::new();
         for (sp, reps) in sweep.iter().zip(&tables) {
             points.push(Point {
@@ -237,7 +251,8 @@ impl Experiment for Fig05 {
             .map(|pt| fit_point(pt, p.fit))
             .collect::<Result<Vec<_>, _>>()?;
         write_outputs(ctx, &p, &alphas)?;
-        let doc = result(&p, &paper, &alphas);
+        let mut doc = result(&p, &paper, &alphas);
+        doc.comparisons.extend(steady);
         ctx.write_result(&doc)?;
         Ok(())
     }

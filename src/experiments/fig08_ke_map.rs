@@ -311,6 +311,10 @@ impl Experiment for Fig08 {
                 corr.len()
             )),
         );
+        let label = format!("w = {}, T = {}", p.width, p.feed_interval);
+        if let Some(c) = super::common::steady_state(&label, None, &tables) {
+            doc.compare(c);
+        }
         doc.number("avalanche_share", share);
         doc.number("mode_switches", switches as f64);
         doc.number("k_correlation_time", tau);

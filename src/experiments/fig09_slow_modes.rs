@@ -288,6 +288,10 @@ impl Experiment for Fig09 {
                 }
             )),
         );
+        let label = format!("w = {}, T = {}", p.width, p.feed_interval);
+        if let Some(c) = super::common::steady_state(&label, None, &tables) {
+            doc.compare(c);
+        }
         doc.number("time_share_left", time_in[0] / total);
         doc.number("time_share_right", time_in[1] / total);
         doc.number("time_share_cs", time_in[2] / total);

@@ -205,6 +205,14 @@ impl Experiment for Fig10 {
                     )),
             };
             doc.compare(cmp);
+            let point = format!("{}/{}", zone.name(), t_label(t));
+            if let Some(c) = super::common::steady_state(
+                &format!("x_f {}, T = {t}", zone.name()),
+                Some(&point),
+                reps,
+            ) {
+                doc.compare(c);
+            }
             fitted.push((zone, t, fs));
         }
         ctx.write_table("spectra.csv", &spectra_table)?;

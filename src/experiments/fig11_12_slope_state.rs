@@ -286,6 +286,10 @@ fn run_slope(
             numbers.std, numbers.max
         )),
     );
+    let label = format!("w = {}, T = {}", p.width, p.feed_interval);
+    if let Some(c) = super::common::steady_state(&label, Some(&format!("w={}", p.width)), &tables) {
+        doc.compare(c);
+    }
     let (g0, _) = mean_sem(&grains_first);
     let (g1, _) = mean_sem(&grains_last);
     doc.notes.push(format!(

@@ -41,8 +41,8 @@ impl Experiment for Fig13 {
         let (runs, points) = sweep
             .split()
             .map_err(|m| config_error(ctx, "replicas", m))?;
-        let tables = run_sweep(ctx, &runs, &points, |run, seed, resume| {
-            run.observables(seed, resume)
+        let tables = run_sweep(ctx, &runs, &points, |run, seed, resume, grow| {
+            run.observables_grown(seed, resume, grow)
         })?;
         let f_of = |t: &Table, half: bool| -> Result<_, ExperimentError> {
             let (n_l, n_r) = (t.values("n_l")?, t.values("n_r")?);
@@ -159,6 +159,14 @@ impl Experiment for Fig13 {
                 sweep.note()
             )),
         );
+        for (k, reps) in tables.iter().enumerate() {
+            let w = sweep.widths[k];
+            if let Some(c) =
+                super::common::steady_state(&format!("w = {w}"), Some(&format!("w={w}")), reps)
+            {
+                doc.compare(c);
+            }
+        }
         if f.len() >= 2 && sweep.duration < PAPER_DURATION {
             doc.notes.push(format!(
                 "f(w) depends on the length of the record (slow fluctuations of N_l, N_r add \

@@ -69,8 +69,8 @@ impl Experiment for Lifetime {
         let (runs, points) = sweep
             .split()
             .map_err(|m| config_error(ctx, "replicas", m))?;
-        let tables = run_sweep(ctx, &runs, &points, |run, seed, resume| {
-            avalanche_table(&run.observables(seed, resume)?, p.threshold)
+        let tables = run_sweep(ctx, &runs, &points, |run, seed, resume, grow| {
+            avalanche_table(&run.observables_grown(seed, resume, grow)?, p.threshold)
         })?;
         let (mut ta, mut ta_err, mut n_runs, mut n_cut) = (vec![], vec![], vec![], vec![]);
         let mut doc = ResultDoc::new();

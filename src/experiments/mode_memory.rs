@@ -125,6 +125,8 @@ struct StopRecord {
 /// count as the same: the effect size the mode-memory cells are decided at.
 pub const SHARE_TOLERANCE: f64 = 15.0;
 
+use crate::experiment::result::Z95;
+
 /// A table cell against the paper's percentage: the same share within [`SHARE_TOLERANCE`]
 /// points, decided with our sampling error (from the 95% Wilson interval's half-width) and the
 /// paper's (binomial, from its stop count) combined.
@@ -140,7 +142,7 @@ fn cell(
             .with_paper_text(format!("{paper}% of {paper_total}"))
             .with_note("no stops in this row");
     };
-    let ours_se = (p.ci95_high - p.ci95_low) / (2.0 * crate::experiment::result::Z95);
+    let ours_se = (p.ci95_high - p.ci95_low) / (2.0 * Z95);
     let q = paper / 100.0;
     let paper_se = 100.0 * (q * (1.0 - q) / paper_total as f64).sqrt();
     Comparison::claim(
@@ -158,8 +160,12 @@ fn cell(
             ),
         ),
     )
+    .with_interval(
+        (p.percent - Z95 * ours_se.hypot(paper_se)).max(0.0),
+        (p.percent + Z95 * ours_se.hypot(paper_se)).min(100.0),
+    )
     .with_note(format!(
-        "{} of {total} stops; our 95% Wilson interval [{:.0}, {:.0}]%; the paper's own error \
+        "{} of {total} stops (a share lies in [0, 100]: the interval is clipped there); our 95% Wilson interval [{:.0}, {:.0}]%; the paper's own error \
          {paper_se:.1} points",
         share.count, p.ci95_low, p.ci95_high
     ))

@@ -40,14 +40,7 @@ pub fn pile_seed(width: f64) -> u64 {
 
 /// The prepared pile of `cfg` (cached in `cache_dir`) with its random stream re-seeded by `seed`.
 fn reseeded(cfg: &SceneConfig, seed: u64, cache_dir: &Path) -> Result<Scene<D3>, DemError> {
-    let pile = prepared_scene_3d(cfg, cache_dir)?;
-    let (width, feeder, stats) = (pile.width, pile.feeder.clone(), pile.stats);
-    let (table_top, kill_height) = (pile.table_top, pile.kill_height);
-    let mut scene = Scene::from_world(pile.world, width, feeder, seed);
-    scene.table_top = table_top;
-    scene.kill_height = kill_height;
-    scene.stats = stats;
-    Ok(scene)
+    Ok(prepared_scene_3d(cfg, cache_dir)?.reseeded(seed))
 }
 
 /// The settings of one 3D pile run, as the 3D experiments' profiles give them.

@@ -36,6 +36,10 @@ pub struct SweepRuns {
     pub warmup: f64,
     /// Sample interval [sqrt(d/g)].
     pub sample_dt: f64,
+    /// Grow each point's pile once for this long and branch every replica from it, the warm-up
+    /// then being the replicas' decorrelation time ([`PileRun::observables_grown`]); None: each
+    /// replica grows its own pile during its warm-up [sqrt(d/g)].
+    pub grow: Option<f64>,
 }
 
 impl SweepRuns {
@@ -65,10 +69,11 @@ pub fn config_error(ctx: &RunContext, field: &str, message: impl Into<String>) -
     }
 }
 
-/// Runs every replica of every point as one task, `task(run, seed, resume_dir)` computing a
-/// task's table (cached by the framework; `resume_dir` is the task's
-/// [`crate::experiment::TaskInput::resume_dir`]); returns per point its replicas' tables, in
-/// `points` order. Every point's scene config is checked before any task runs.
+/// Runs every replica of every point as one task, `task(run, seed, resume_dir, grow)` computing
+/// a task's table (cached by the framework; `resume_dir` is the task's
+/// [`crate::experiment::TaskInput::resume_dir`], `grow` the sweep's [`SweepRuns::grow`]); returns
+/// per point its replicas' tables, in `points` order. Every point's scene config is checked
+/// before any task runs.
 pub fn run_sweep<F>(
     ctx: &mut RunContext,
     runs: &SweepRuns,
@@ -76,7 +81,9 @@ pub fn run_sweep<F>(
     task: F,
 ) -> Result<Vec<Vec<Table>>, ExperimentError>
 where
-    F: Fn(&PileRun, u64, &std::path::Path) -> Result<Table, ExperimentError> + Sync + Send,
+    F: Fn(&PileRun, u64, &std::path::Path, Option<f64>) -> Result<Table, ExperimentError>
+        + Sync
+        + Send,
 {
     let mut tasks = Vec::new();
     for point in points {
@@ -95,7 +102,7 @@ where
         }
     }
     let mut tables = ctx
-        .run_tasks(tasks, |t| task(t.data, t.seed, t.resume_dir))?
+        .run_tasks(tasks, |t| task(t.data, t.seed, t.resume_dir, runs.grow))?
         .into_iter();
     Ok(points
         .iter()
@@ -125,6 +132,10 @@ pub struct WidthSweep {
     /// Put resting grains to sleep (a speed-up for slow feeding). Default false.
     #[serde(default)]
     pub sleep: bool,
+    /// Grow each width's pile once for this long, then branch the replicas from it, the warm-up
+    /// being their decorrelation time ([`SweepRuns::grow`]) [sqrt(d/g)]. Default: none.
+    #[serde(default)]
+    pub grow: Option<f64>,
 }
 
 impl WidthSweep {
@@ -159,6 +170,7 @@ impl WidthSweep {
             release_height: self.release_height,
             warmup: self.warmup,
             sample_dt: self.sample_dt,
+            grow: self.grow,
         };
         Ok((runs, points))
     }
@@ -172,10 +184,13 @@ impl WidthSweep {
             .map(|(w, r)| format!("w = {w}: {r}"))
             .collect();
         format!(
-            "replicas ({}) x {} sampled time units (after {} of warm-up) per width",
+            "replicas ({}) x {} sampled time units (after {} of warm-up{}) per width",
             reps.join(", "),
             self.duration,
-            self.warmup
+            self.warmup,
+            self.grow.map_or(String::new(), |g| format!(
+                ", branched from one pile grown for {g}"
+            ))
         )
     }
 }
