@@ -280,6 +280,14 @@ impl FittedSpectrum {
     }
 }
 
+/// `v` with every non-finite value (an error that is not known: one replica) written as 0, for
+/// a table column (tables hold finite numbers only); the column's doc says 0 means "not known".
+pub fn finite_or_zero(v: &[f64]) -> Vec<f64> {
+    v.iter()
+        .map(|&x| if x.is_finite() { x } else { 0.0 })
+        .collect()
+}
+
 /// Mean and standard error of the mean (sample std / sqrt(n)) of `v`, independent values (one
 /// per replica, or per block several correlation times long). The error of a single value is not
 /// known: NaN, which keeps a verdict resting on it undecided.

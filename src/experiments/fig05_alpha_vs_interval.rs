@@ -354,7 +354,11 @@ fn write_outputs(
         .with("alpha", "", col(&|a| a.fit.fit.alpha))
         .with("alpha_stderr", "", col(&|a| a.err()))
         .with("alpha_replica_mean", "", col(&|a| a.replica_mean))
-        .with("alpha_replica_sem", "", col(&|a| a.replica_sem))
+        .with(
+            "alpha_replica_sem",
+            "",
+            super::common::finite_or_zero(&col(&|a| a.replica_sem)),
+        )
         .with("replicas", "1", col(&|a| a.replicas as f64))
         .with("samples", "1", col(&|a| a.samples as f64))
         .with("fit_points", "1", col(&|a| a.fit.fit.n_points as f64))

@@ -83,7 +83,7 @@ impl Experiment for Fig13 {
         let table = Table::new()
             .with("w", "d", sweep.widths.clone())
             .with("f_w", "1", f.clone())
-            .with("f_w_err", "1", f_err.clone())
+            .with("f_w_err", "1", super::common::finite_or_zero(&f_err))
             .with("f_w_first_half", "1", f_half.clone())
             .with(
                 "replicas",

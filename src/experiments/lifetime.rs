@@ -168,7 +168,11 @@ impl Experiment for Lifetime {
             &Table::new()
                 .with("w", "d", sweep.widths.clone())
                 .with("T_a", "sqrt(d/g)", ta_col.clone())
-                .with("T_a_err", "sqrt(d/g)", ta_err.clone())
+                .with(
+                    "T_a_err",
+                    "sqrt(d/g)",
+                    super::common::finite_or_zero(&ta_err),
+                )
                 .with("avalanches", "1", n_runs)
                 .with("cut", "1", n_cut),
         )?;
