@@ -119,6 +119,56 @@ fn runs_named(field: &str, energy: &[f64], threshold: f64) -> Result<Vec<Run>> {
     Ok(runs)
 }
 
+/// The runs of `runs` (one series, in order) with every gap of fewer than `max_gap` samples
+/// between two runs closed: one avalanche whose energy dips below the threshold for less than
+/// the gap is counted once. A merged run is cut if any of its parts is. `max_gap` = 0 returns
+/// the runs unchanged.
+pub fn merge_runs(runs: &[Run], max_gap: usize) -> Vec<Run> {
+    let mut out: Vec<Run> = Vec::with_capacity(runs.len());
+    for &r in runs {
+        match out.last_mut() {
+            Some(last) if r.start - (last.start + last.len) < max_gap => {
+                last.len = r.start + r.len - last.start;
+                last.touches_end |= r.touches_end;
+            }
+            _ => out.push(r),
+        }
+    }
+    out
+}
+
+/// The runs that sampling every `step`-th sample (indices 0, step, 2 step, ...) of a series of
+/// `n` samples would have found, from its runs at the full rate: a sample is inside exactly when
+/// it lies inside a run. Their `start` and `len` count the coarse samples.
+pub fn subsample_runs(runs: &[Run], n: usize, step: usize) -> Vec<Run> {
+    let step = step.max(1);
+    let coarse = n.div_ceil(step);
+    let mut out: Vec<Run> = Vec::new();
+    for r in runs {
+        // Coarse indices j with r.start <= j step < r.start + r.len.
+        let first = r.start.div_ceil(step);
+        let end = (r.start + r.len).div_ceil(step);
+        if end <= first {
+            continue;
+        }
+        let run = Run {
+            start: first,
+            len: end - first,
+            touches_start: first == 0,
+            touches_end: end == coarse,
+        };
+        match out.last_mut() {
+            // Runs a fine gap apart may touch once coarse.
+            Some(last) if last.start + last.len == run.start => {
+                last.len += run.len;
+                last.touches_end = run.touches_end;
+            }
+            _ => out.push(run),
+        }
+    }
+    out
+}
+
 /// Lifetime statistics of the runs above `threshold` (m g d) pooled over `series` (e.g. k_l
 /// and k_r of several replicas), all sampled every `dt` (time).
 ///
@@ -272,5 +322,29 @@ mod tests {
         assert!(e.contains("`energy[1]`"), "{e}");
         assert!(lifetime_stats(&[vec![1.0]], 0.0, 1.0, CutRuns::Exclude).is_err());
         assert!(avalanche_runs(&[1.0], f64::NAN).is_err());
+    }
+
+    /// Merging closes gaps shorter than the limit only; subsampling keeps a sample exactly when
+    /// it is inside a run, and equals the runs of the subsampled series itself.
+    #[test]
+    fn merged_and_subsampled_runs() {
+        let e = [0.0, 2.0, 2.0, 0.0, 2.0, 0.0, 0.0, 0.0, 2.0, 2.0, 2.0, 0.0];
+        let runs = avalanche_runs(&e, 1.0).unwrap();
+        assert_eq!(runs.len(), 3);
+        let m1 = merge_runs(&runs, 1);
+        assert_eq!(m1, runs, "gaps of 1 and 3 samples are not shorter than 1");
+        let m2 = merge_runs(&runs, 2);
+        assert_eq!(m2.len(), 2);
+        assert_eq!((m2[0].start, m2[0].len), (1, 4));
+        let m4 = merge_runs(&runs, 4);
+        assert_eq!((m4.len(), m4[0].start, m4[0].len), (1, 1, 10));
+        for step in 1..=5 {
+            let coarse: Vec<f64> = e.iter().step_by(step).copied().collect();
+            assert_eq!(
+                subsample_runs(&runs, e.len(), step),
+                avalanche_runs(&coarse, 1.0).unwrap(),
+                "step {step}"
+            );
+        }
     }
 }

@@ -60,7 +60,8 @@ pub fn block_means(x: &[f64], len: usize) -> Vec<f64> {
 }
 
 /// Mean and standard error of independent values `v` (block means or replicas' values): NaN
-/// error for fewer than [`MIN_BLOCKS`] values.
+/// error for fewer than [`MIN_BLOCKS`] values; the sample std / sqrt(n) widened by t_{n-1} / z
+/// ([`student_t95`]), so that mean +- 1.96 errors is Student's 95% interval.
 pub fn mean_and_error(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     let mean = v.iter().sum::<f64>() / n;
@@ -68,7 +69,26 @@ pub fn mean_and_error(v: &[f64]) -> (f64, f64) {
         return (mean, f64::NAN);
     }
     let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    (mean, (var / n).sqrt())
+    let widen = student_t95(v.len() - 1) / 1.959_963_984_540_054;
+    (mean, widen * (var / n).sqrt())
+}
+
+/// The two-sided 95% quantile of Student's t with `df` degrees of freedom (df >= 1): tabulated
+/// to 30, then the Cornish-Fisher expansion z + (z^3 + z)/(4 df) + (5z^5 + 16z^3 + 3z)/(96 df^2),
+/// good to 1e-3 there.
+pub fn student_t95(df: usize) -> f64 {
+    const T: [f64; 30] = [
+        12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+        2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+        2.052, 2.048, 2.045, 2.042,
+    ];
+    if (1..=30).contains(&df) {
+        return T[df - 1];
+    }
+    let z: f64 = 1.959_963_984_540_054;
+    let d = df.max(1) as f64;
+    z + (z.powi(3) + z) / (4.0 * d)
+        + (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / (96.0 * d * d)
 }
 
 #[cfg(test)]
@@ -121,6 +141,24 @@ mod tests {
         let naive = naive_covered as f64 / trials as f64;
         assert!((0.88..=0.99).contains(&share), "{share}");
         assert!(naive < 0.6, "naive {naive}");
+    }
+
+    /// Student's quantiles: the table's ends and the expansion beyond it (t_40 = 2.021,
+    /// t_120 = 1.980) to 1e-3.
+    #[test]
+    fn student_quantiles() {
+        assert_eq!(student_t95(1), 12.706);
+        assert_eq!(student_t95(30), 2.042);
+        assert!(
+            (student_t95(40) - 2.021).abs() < 1e-3,
+            "{}",
+            student_t95(40)
+        );
+        assert!(
+            (student_t95(120) - 1.980).abs() < 1e-3,
+            "{}",
+            student_t95(120)
+        );
     }
 
     #[test]

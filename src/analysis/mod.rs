@@ -34,7 +34,9 @@ pub mod modes;
 pub mod spectrum;
 
 pub use angles::{apex_angle, apex_angles, flow_angle, flow_angles};
-pub use avalanche::{avalanche_runs, lifetime_stats, AvalancheStats, CutRuns, Run};
+pub use avalanche::{
+    avalanche_runs, lifetime_stats, merge_runs, subsample_runs, AvalancheStats, CutRuns, Run,
+};
 pub use cli::{run_spectrum, spectrum_report, SpectrumArgs, SpectrumReport};
 pub use collapse::{collapse_spread, CollapseSpread, CurvePoints};
 pub use fit::{

@@ -288,9 +288,12 @@ pub fn finite_or_zero(v: &[f64]) -> Vec<f64> {
         .collect()
 }
 
-/// Mean and standard error of the mean (sample std / sqrt(n)) of `v`, independent values (one
-/// per replica, or per block several correlation times long). The error of a single value is not
-/// known: NaN, which keeps a verdict resting on it undecided.
+/// Mean and standard error of the mean of `v`, independent values (one per replica, or per block
+/// several correlation times long): the sample std / sqrt(n), widened by t_{n-1} / z (the 95%
+/// quantiles of Student's t with n - 1 degrees of freedom and of the normal,
+/// [`crate::analysis::blocks::student_t95`]), so that the 95% interval the verdicts take, mean
+/// +- 1.96 errors, is Student's for few values (2 values: x 6.5, 4: x 1.6, 16: x 1.09). The error
+/// of a single value is not known: NaN, which keeps a verdict resting on it undecided.
 pub fn mean_sem(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     let mean = v.iter().sum::<f64>() / n;
@@ -298,7 +301,8 @@ pub fn mean_sem(v: &[f64]) -> (f64, f64) {
         return (mean, f64::NAN);
     }
     let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    (mean, (var / n).sqrt())
+    let widen = crate::analysis::blocks::student_t95(v.len() - 1) / crate::experiment::result::Z95;
+    (mean, widen * (var / n).sqrt())
 }
 
 /// The largest relative change of the grain count between the halves of a sampled series that
@@ -548,7 +552,8 @@ mod tests {
     use super::*;
 
     /// The block statistic of a known series: blocks [1, 2] and [3, 4] of a mean give 1.5 and
-    /// 3.5, mean 2.5, standard error |3.5 - 1.5| / 2 = 1 (sample std sqrt(2) over sqrt(2)).
+    /// 3.5, mean 2.5, standard error |3.5 - 1.5| / 2 = 1 (sample std sqrt(2) over sqrt(2)),
+    /// widened for two values by t_1 / z = 12.706 / 1.96 (Student's 95% interval).
     #[test]
     fn block_stat_of_a_ramp() {
         let t = Table::new().with("t", "", vec![1.0, 2.0, 3.0, 4.0]).with(
@@ -558,7 +563,7 @@ mod tests {
         );
         let (m, e) = block_stat(&[&t], 2, block_mean("x")).unwrap();
         assert!(
-            (m - 2.5).abs() < 1e-12 && (e - 1.0).abs() < 1e-12,
+            (m - 2.5).abs() < 1e-12 && (e - 12.706 / crate::experiment::result::Z95).abs() < 1e-12,
             "{m} {e}"
         );
     }

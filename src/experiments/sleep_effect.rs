@@ -27,7 +27,7 @@
 //! Composition only: the physics is in [`crate::dem`], the statistics in [`crate::analysis`].
 
 use super::common::task_checkpoint_every;
-use super::common::{block_mean, block_stat, column_sum, mean_sem, FittedSpectrum, Pair, PileRun};
+use super::common::{block_mean, block_stat, column_sum, FittedSpectrum, Pair, PileRun};
 use crate::analysis::{avalanche_runs, classify_active_window, fluctuation, Mode};
 use crate::dem::config::FeedPoint;
 use crate::dem::scene::Scene;
@@ -465,26 +465,25 @@ impl Experiment for SleepEffect {
         for (i, st) in slow_settings.iter().enumerate() {
             let [off, on] = &by_block[2 + i];
             let tag = format!("w = {}, T = {}", st.width, st.feed_interval);
-            let mut ta = Vec::new();
-            for ts in [off, on] {
+            // T_a by the lifetime experiment's rule (gaps shorter than its MERGE_GAP closed), its
+            // error from the blocks (several feeds long), not from the avalanches of one run.
+            let max_gap = ((super::lifetime::MERGE_GAP / st.sample_dt) - 1e-9).ceil() as usize;
+            let ta_of = |t: &Table, a: usize, b: usize| -> Result<Option<f64>, ExperimentError> {
                 let mut lifetimes = Vec::new();
-                for t in ts {
-                    for c in ["k_l", "k_r"] {
-                        let runs = avalanche_runs(t.values(c)?, s.threshold)
-                            .map_err(|e| ExperimentError::wrap("avalanche runs", e))?;
-                        lifetimes.extend(
-                            runs.iter()
-                                .filter(|r| !r.is_cut())
-                                .map(|r| r.len as f64 * st.sample_dt),
-                        );
-                    }
+                for c in ["k_l", "k_r"] {
+                    let runs = avalanche_runs(&t.values(c)?[a..b], s.threshold)
+                        .map_err(|e| ExperimentError::wrap("avalanche runs", e))?;
+                    lifetimes.extend(
+                        crate::analysis::merge_runs(&runs, max_gap)
+                            .iter()
+                            .filter(|r| !r.is_cut())
+                            .map(|r| r.len as f64 * st.sample_dt),
+                    );
                 }
-                ta.push(if lifetimes.len() >= 2 {
-                    mean_sem(&lifetimes)
-                } else {
-                    (f64::NAN, f64::NAN)
-                });
-            }
+                Ok((!lifetimes.is_empty())
+                    .then(|| lifetimes.iter().sum::<f64>() / lifetimes.len() as f64))
+            };
+            let ta = [block_stat(off, nb, ta_of)?, block_stat(on, nb, ta_of)?];
             let ta = Pair {
                 off: ta[0],
                 on: ta[1],
