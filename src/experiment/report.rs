@@ -294,8 +294,9 @@ fn tally(rows: &[(&'static dyn Experiment, &Comparison)]) -> String {
     let na = rows.iter().filter(|(_, c)| c.rule.is_none()).count();
     format!(
         "{} claims of the paper: **{r} reproduced, {d} disagree, {u} undecided**; {} checks of \
-         our own (engine shortcuts): {cr} hold, {cd} fail, {cu} undecided; {na} further numbers \
-         have nothing in the paper to compare with (in each experiment's section)",
+         our own (engine shortcuts, steady piles, convergence): {cr} hold, {cd} fail, {cu} \
+         undecided; {na} further numbers have nothing in the paper to compare with (in each \
+         experiment's section)",
         claims.len(),
         checks.len()
     )

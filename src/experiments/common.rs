@@ -345,10 +345,13 @@ pub fn steady_state(label: &str, point: Option<&str>, tables: &[Table]) -> Optio
     let r = drifts.len() as f64;
     let drift = drifts.iter().sum::<f64>() / r;
     let blocks = errs.iter().map(|e| e * e).sum::<f64>().sqrt() / r;
-    let err = if drifts.len() >= 4 {
-        blocks.max(mean_sem(&drifts).1)
-    } else {
-        blocks
+    // Blocks within each half when they are several correlation times long; else (or from 4
+    // replicas, at least) the replicas' own spread of their drifts.
+    let spread = mean_sem(&drifts).1;
+    let err = match (blocks.is_finite(), drifts.len()) {
+        (true, r) if r >= 4 => blocks.max(spread),
+        (true, _) => blocks,
+        (false, _) => spread,
     };
     let grains = total / count as f64;
     let z = drift / err;
@@ -371,10 +374,15 @@ pub fn steady_state(label: &str, point: Option<&str>, tables: &[Table]) -> Optio
     )
     .as_check()
     .with_note(format!(
-        "{} replica(s); drift over its error {:.1}; errors from blocks of 5 correlation times of \
-         the grain count",
+        "{} replica(s); drift over its error {:.1}; error from blocks of 5 correlation times of \
+         the grain count within each half{}",
         drifts.len(),
-        z
+        z,
+        if blocks.is_finite() {
+            String::new()
+        } else {
+            " (too few here: the replicas' spread instead, none for one replica)".to_string()
+        }
     ));
     Some(match point {
         Some(p) => c.from_points([p]),

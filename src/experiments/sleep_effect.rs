@@ -170,6 +170,10 @@ struct Params {
     max_z: f64,
     /// Fig. 4 setting.
     spectrum: SpectrumBlock,
+    /// Further spectrum settings where sleeping is used (Fig. 5 at T >= 20, the T = 80 runs):
+    /// alpha of x_top off and on at each. Default: none.
+    #[serde(default)]
+    more_spectra: Vec<SpectrumBlock>,
     /// Slope at T = 2.
     slope: Setting,
     /// Slow feeding.
@@ -332,6 +336,16 @@ impl Experiment for SleepEffect {
         for st in &slow_settings {
             blocks.push((format!("slow/w={}", st.width), st.clone(), false));
         }
+        // The further spectrum settings last, so that the blocks before keep their places.
+        let first_more = blocks.len();
+        for sp in &p.more_spectra {
+            let st = &sp.setting;
+            blocks.push((
+                format!("spectrum/w={}/T={}", st.width, st.feed_interval),
+                st.clone(),
+                false,
+            ));
+        }
         let mut tasks = Vec::new();
         for (point, st, slopes) in &blocks {
             for (m, mode) in MODES.iter().enumerate() {
@@ -421,6 +435,49 @@ impl Experiment for SleepEffect {
                 ..Default::default()
             })?;
             ctx.write_svg("spectrum_x_top.svg", svg)?;
+        }
+
+        // Alpha off and on where sleeping is used: the replica-averaged fits (their errors
+        // combined as independent) and, pair by pair (the same seed off and on), the replicas' own
+        // differences; the larger error decides.
+        for (i, sp) in p.more_spectra.iter().enumerate() {
+            let st = &sp.setting;
+            let [off, on] = &by_block[first_more + i];
+            let x = |ts: &[&Table]| -> Result<Vec<Vec<f64>>, ExperimentError> {
+                ts.iter()
+                    .map(|t| t.values("x_top").map(<[f64]>::to_vec))
+                    .collect::<Result<_, _>>()
+            };
+            let (xo, xn) = (x(off)?, x(on)?);
+            let (fo, fn_) = (
+                FittedSpectrum::of(&xo, st.sample_dt, sp.fit)?,
+                FittedSpectrum::of(&xn, st.sample_dt, sp.fit)?,
+            );
+            let mut diffs = Vec::new();
+            for (a, b) in xo.iter().zip(&xn) {
+                let one = |v: &Vec<f64>| {
+                    FittedSpectrum::of(std::slice::from_ref(v), st.sample_dt, sp.fit)
+                        .map(|f| f.fit.alpha)
+                };
+                diffs.push(one(b)? - one(a)?);
+            }
+            let paired = super::common::mean_sem(&diffs).1;
+            let pooled = fo.alpha_err().hypot(fn_.alpha_err());
+            let err = if paired.is_finite() {
+                paired.max(pooled)
+            } else {
+                pooled
+            };
+            // The pair's sides carry the fits; the difference's error is the larger estimate.
+            let share = err / pooled;
+            rows.push((
+                format!("alpha of x_top, w = {}, T = {}", st.width, st.feed_interval),
+                "1".into(),
+                Pair {
+                    off: (fo.fit.alpha, fo.alpha_err() * share),
+                    on: (fn_.fit.alpha, fn_.alpha_err() * share),
+                },
+            ));
         }
 
         // Slope at T = 2, mean N_l and N_r there.
@@ -758,12 +815,19 @@ mod tests {
         assert!(msg.contains("sleep.wake_force"), "{msg}");
     }
 
-    /// The ci, quick and paper profiles of `experiments/sleep_effect.toml` all parse.
+    /// The ci, quick, decide and paper profiles of `experiments/sleep_effect.toml` all parse;
+    /// decide adds the alpha checks at T = 20 and T = 80.
     #[test]
     fn every_profile_parses() {
         let dir = crate::experiment::experiments_dir();
         let all =
             crate::experiment::profile::check_all_profiles::<Params>(&dir, "sleep_effect").unwrap();
-        assert_eq!(all.len(), 3);
+        assert_eq!(all.len(), 4);
+        let t: Vec<f64> = all[2]
+            .more_spectra
+            .iter()
+            .map(|m| m.setting.feed_interval)
+            .collect();
+        assert_eq!(t, vec![20.0, 80.0]);
     }
 }
