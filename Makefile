@@ -1,4 +1,4 @@
-# Thin front end over the `sandpile` program. PROFILE = ci | quick (default) | paper.
+# Thin front end over the `sandpile` program. PROFILE = ci | quick (default) | decide | paper.
 PROFILE ?= quick
 CARGO ?= cargo
 SANDPILE = $(CARGO) run --release --quiet --
@@ -41,6 +41,12 @@ golden:
 .PHONY: speed-vs-error
 speed-vs-error: build
 	$(SANDPILE) run $@ --profile $(PROFILE)
+
+# The decide campaign (hours; every experiment with a [decide] profile, at nice 19, resumable,
+# committing what lands): reports/decide/. `scripts/decide.sh checkpoint` before stopping.
+.PHONY: decide
+decide: build
+	./scripts/decide.sh
 
 clean-reports:
 	rm -rf reports/ci reports/paper

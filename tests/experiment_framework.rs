@@ -760,3 +760,42 @@ fn golden_summary_matches_snapshot() {
     assert!(sandpile::experiment::golden::golden_summary(&opts.out_dir).is_err());
     fs::remove_dir_all(&root).unwrap();
 }
+
+/// The decide profile keeps its task caches gzip-compressed: the run writes `tasks/*.csv.gz`
+/// (listed and hashed as stored), a second run reuses them, a plain cache left from before is
+/// compressed in place and reused, and the outputs are those of the same run kept plain.
+#[test]
+fn decide_profile_compresses_task_caches() {
+    let (root, exps) = setup("decide-gz");
+    let decide =
+        format!("{DEMO_TOML}\n[decide]\nperiods = [1.0, 4.0]\nreplicas = 3\nn_steps = 300\n");
+    fs::write(exps.join("demo_walk.toml"), decide).unwrap();
+    let walk: &'static DemoWalk = DemoWalk::new("demo_walk").leak();
+    let mut opts = options(&root, &exps, "demo_walk", 2);
+    opts.profile = Profile::Decide;
+    opts.out_dir = root.join("reports/decide/demo_walk");
+    let first = run_experiment_with(walk, &opts).unwrap();
+    let tasks = opts.out_dir.join("tasks");
+    let gz: Vec<String> = fs::read_dir(&tasks)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".csv.gz"))
+        .collect();
+    assert_eq!(gz.len(), 6, "{gz:?}");
+    assert!(first.files.iter().any(|f| f.path.ends_with(".csv.gz")));
+    assert!(sandpile::experiment::verify(&opts.out_dir).unwrap().ok);
+    // Reused.
+    let again = run_experiment_with(walk, &opts).unwrap();
+    assert_eq!(again.content_fingerprint(), first.content_fingerprint());
+    // A plain cache from before compression: compressed in place, the same table.
+    let name = &gz[0];
+    let path = tasks.join(name);
+    let table = Table::read_csv(&path).unwrap();
+    let plain = tasks.join(name.trim_end_matches(".gz"));
+    table.write_csv(&plain).unwrap();
+    fs::remove_file(&path).unwrap();
+    let migrated = run_experiment_with(walk, &opts).unwrap();
+    assert!(!plain.exists() && path.exists());
+    assert_eq!(migrated.content_fingerprint(), first.content_fingerprint());
+    let _ = fs::remove_dir_all(&root);
+}

@@ -140,9 +140,15 @@ pub struct TaskInput<'a, D = ()> {
     pub resume_dir: &'a Path,
 }
 
-/// The resume directory of the task whose cache file is `cache` (module doc).
+/// The resume directory of the task whose cache file is `cache` (module doc): the same for a
+/// plain and a compressed cache (`x.csv`, `x.csv.gz`: `x.resume`).
 pub fn task_resume_dir(cache: &Path) -> PathBuf {
-    cache.with_extension(RESUME_EXTENSION)
+    let plain = if crate::experiment::table::is_gz(cache) {
+        cache.with_extension("")
+    } else {
+        cache.to_path_buf()
+    };
+    plain.with_extension(RESUME_EXTENSION)
 }
 
 /// The extension of a task's resume directory (module doc).
@@ -439,8 +445,12 @@ impl RunContext {
     {
         // Keys: unique over the run, and their file names too.
         let mut names = Vec::with_capacity(tasks.len());
+        let compress = self.setup.profile.compresses_tasks();
         for t in &tasks {
-            let name = task_file_name(&t.key);
+            let mut name = task_file_name(&t.key);
+            if compress {
+                name.push_str(".gz");
+            }
             if let Some(other) = self.task_files_seen.get(&name) {
                 return Err(ExperimentError::Usage(format!(
                     "task keys `{other}` and `{}` of `{}` map to the same cache file \
@@ -486,6 +496,19 @@ impl RunContext {
         let tasks_dir = self.setup.out_dir.join(TASKS_DIR);
         let shard = self.setup.shard;
         let n = tasks.len();
+        if compress {
+            // A plain cache from before compression: compressed in place (the same table).
+            for nm in &names {
+                let gz = tasks_dir.join(nm);
+                let plain = gz.with_extension("");
+                if !gz.is_file() && plain.is_file() {
+                    if let Ok(t) = Table::read_csv(&plain) {
+                        t.write_csv(&gz)?;
+                        std::fs::remove_file(&plain).map_err(|e| ExperimentError::io(&plain, e))?;
+                    }
+                }
+            }
+        }
         let cached: Vec<bool> = names
             .iter()
             .map(|nm| tasks_dir.join(nm).is_file())
@@ -827,15 +850,17 @@ impl RunContext {
     }
 
     /// Reads a CSV table `rel` (e.g. `alpha.csv` or `tasks/T=2__rep=0.csv`) of dependency
-    /// `name`.
+    /// `name`; a task cache the dependency kept compressed (`rel.gz`) is read from there.
     pub fn read_dependency_table(&mut self, name: &str, rel: &str) -> Result<Table> {
+        let dir = self.dependency_dir(name);
+        let gz = format!("{rel}.gz");
+        let rel = if !dir.join(rel).exists() && dir.join(&gz).exists() {
+            gz.as_str()
+        } else {
+            rel
+        };
         let bytes = self.read_dependency_bytes(name, rel)?;
-        let path = self.dependency_dir(name).join(rel);
-        let text = String::from_utf8(bytes).map_err(|e| ExperimentError::Csv {
-            path: path.clone(),
-            message: e.to_string(),
-        })?;
-        Table::from_csv_str(&text, &path)
+        Table::from_csv_bytes(&bytes, &dir.join(rel))
     }
 
     pub(crate) fn written_files(&self) -> impl Iterator<Item = &str> {
@@ -926,7 +951,9 @@ pub fn clear_task_caches(out_dir: &Path) -> Result<usize> {
     for entry in std::fs::read_dir(&dir).map_err(|e| ExperimentError::io(&dir, e))? {
         let entry = entry.map_err(|e| ExperimentError::io(&dir, e))?;
         let p = entry.path();
-        if p.is_file() && p.extension().is_some_and(|x| x == "csv") {
+        let cache =
+            p.extension().is_some_and(|x| x == "csv") || p.to_string_lossy().ends_with(".csv.gz");
+        if p.is_file() && cache {
             std::fs::remove_file(&p).map_err(|e| ExperimentError::io(&p, e))?;
             removed += 1;
         } else if p.is_dir() && p.extension().is_some_and(|x| x == RESUME_EXTENSION) {

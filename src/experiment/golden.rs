@@ -59,7 +59,7 @@ use super::result::{ResultDoc, RESULT_FILE};
 /// (the FFT's twiddle factors) that may differ in the last bit between platforms; their meaningful
 /// digits are pinned through the rounded numbers instead.
 pub fn is_raw_data(path: &str) -> bool {
-    path.starts_with("tasks/") && path.ends_with(".csv")
+    path.starts_with("tasks/") && (path.ends_with(".csv") || path.ends_with(".csv.gz"))
 }
 
 /// The golden summary of the experiment directory `out_dir`. Fails if the directory does not

@@ -69,6 +69,12 @@ impl Profile {
     /// All profiles, smallest first.
     pub const ALL: [Profile; 4] = [Profile::Ci, Profile::Quick, Profile::Decide, Profile::Paper];
 
+    /// Whether task caches are kept gzip-compressed (`tasks/*.csv.gz`): for the long profiles,
+    /// whose series are committed (decide) or moved between machines (paper).
+    pub fn compresses_tasks(self) -> bool {
+        matches!(self, Profile::Decide | Profile::Paper)
+    }
+
     /// Whether every experiment config must have this profile's table (`[decide]` is optional).
     pub fn required(self) -> bool {
         self != Profile::Decide

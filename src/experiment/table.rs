@@ -260,7 +260,8 @@ impl Table {
         Ok(t)
     }
 
-    /// Writes the CSV form to `path` atomically.
+    /// Writes the CSV form to `path` atomically; gzip-compressed (level 9, no name or time in
+    /// the header, so the bytes depend on the table only) when `path` ends in `.gz`.
     pub fn write_csv(&self, path: &Path) -> Result<()> {
         let text = self.to_csv_string().map_err(|e| match e {
             ExperimentError::Table(m) => ExperimentError::Csv {
@@ -269,14 +270,49 @@ impl Table {
             },
             other => other,
         })?;
-        write_atomic(path, text.as_bytes())
+        if is_gz(path) {
+            write_atomic(path, &gzip(text.as_bytes()))
+        } else {
+            write_atomic(path, text.as_bytes())
+        }
     }
 
-    /// Reads a CSV file written by [`Table::write_csv`].
+    /// Reads a CSV file written by [`Table::write_csv`] (decompressed if it ends in `.gz`).
     pub fn read_csv(path: &Path) -> Result<Table> {
-        let text = std::fs::read_to_string(path).map_err(|e| ExperimentError::io(path, e))?;
-        Table::from_csv_str(&text, path)
+        let bytes = std::fs::read(path).map_err(|e| ExperimentError::io(path, e))?;
+        Table::from_csv_bytes(&bytes, path)
     }
+
+    /// Parses CSV bytes read from `origin`: gunzipped first if `origin` ends in `.gz`.
+    pub fn from_csv_bytes(bytes: &[u8], origin: &Path) -> Result<Table> {
+        let csv_err = |message: String| ExperimentError::Csv {
+            path: origin.to_path_buf(),
+            message,
+        };
+        let text = if is_gz(origin) {
+            let mut out = String::new();
+            std::io::Read::read_to_string(&mut flate2::read::GzDecoder::new(bytes), &mut out)
+                .map_err(|e| csv_err(format!("not a readable gzip of UTF-8 text: {e}")))?;
+            out
+        } else {
+            String::from_utf8(bytes.to_vec()).map_err(|e| csv_err(e.to_string()))?
+        };
+        Table::from_csv_str(&text, origin)
+    }
+}
+
+/// Whether `path` names a gzip-compressed file (ends in `.gz`).
+pub fn is_gz(path: &Path) -> bool {
+    path.extension().is_some_and(|x| x == "gz")
+}
+
+/// `bytes` gzip-compressed at level 9 with an empty header (no file name, time 0).
+pub fn gzip(bytes: &[u8]) -> Vec<u8> {
+    let mut enc = flate2::GzBuilder::new()
+        .mtime(0)
+        .write(Vec::new(), flate2::Compression::best());
+    std::io::Write::write_all(&mut enc, bytes).expect("writing to memory");
+    enc.finish().expect("writing to memory")
 }
 
 /// Splits a header cell `name [unit]` into name and unit; a cell without a bracketed unit is a
@@ -396,6 +432,15 @@ mod tests {
         let p = std::env::temp_dir().join(format!("sandpile-table-{}.csv", std::process::id()));
         t.write_csv(&p).unwrap();
         assert!(Table::read_csv(&p).unwrap().bit_eq(&t));
+        // Compressed: the same table back, and the same bytes for the same table.
+        let gz = p.with_extension("csv.gz");
+        t.write_csv(&gz).unwrap();
+        assert!(Table::read_csv(&gz).unwrap().bit_eq(&t));
+        let first = std::fs::read(&gz).unwrap();
+        t.write_csv(&gz).unwrap();
+        assert_eq!(std::fs::read(&gz).unwrap(), first);
+        assert!(first.len() < std::fs::read(&p).unwrap().len());
+        let _ = std::fs::remove_file(&gz);
         std::fs::remove_file(&p).unwrap();
     }
 
