@@ -465,7 +465,7 @@ impl Paired {
 /// of LAMMPS's (`lammps()`: loop time [s] and particle-steps of one LAMMPS process), in the
 /// order ours, LAMMPS; LAMMPS, ours; ours, LAMMPS; ... so that both programs are timed within
 /// seconds of each other throughout. This machine's speed changes by up to 2x within minutes:
-/// one block of each, minutes apart, put such a change into the ratio (`reports/perf-notes.md`,
+/// one block of each, minutes apart, put such a change into the ratio (`docs/perf-notes.md`,
 /// 2026-12-24); interleaved, each program's sum samples the same minutes. (The slices' own
 /// ratios still spread widely: the two programs' speeds do not change alike.)
 fn interleave(

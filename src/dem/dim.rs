@@ -120,7 +120,7 @@ vector_type!(Vec2, 2, x, y);
 // so that no grain's position, velocity or force straddles two cache lines (the compiler still
 // moves one as a 16-byte and an 8-byte access). The arithmetic is the same, so are the bits; the
 // 3D step ran about 1.02x faster in pinned rounds (1.00-1.04x over five sets,
-// reports/perf-notes.md). An explicit fourth lane, so that every operation is one packed
+// docs/perf-notes.md). An explicit fourth lane, so that every operation is one packed
 // instruction, measured no better, and an unaligned copy of the type for the contact histories
 // (`PairState` is now 64 bytes, not 32) was slower (0.96-0.97x).
 vector_type!(

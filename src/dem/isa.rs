@@ -11,7 +11,7 @@
 //!
 //! AVX's three-operand instructions save SSE2's register copies; AVX-512's 32 vector registers
 //! and mask registers save spills and blends: on the bench's 2D and 3D piles (an AMD EPYC with
-//! AVX-512) the AVX-512 copies took about 0.87 of the AVX copies' time (`reports/perf-notes.md`).
+//! AVX-512) the AVX-512 copies took about 0.87 of the AVX copies' time (`docs/perf-notes.md`).
 
 use std::sync::atomic::{AtomicU8, Ordering};
 

@@ -124,7 +124,7 @@ pub const CALIBRATION_DURATION_3D: f64 = 2.0;
 /// 3D throughput / 2D throughput, used when the 3D throughput is not measured: `make bench`'s
 /// `3d_flow` over `2d_flow` particle-steps per second, both scenes in one run on one machine
 /// (one core each; 2026-12-18 with the AVX contact lanes: 6.05e6 / 2.17e7; `sandpile calibrate`
-/// the same day: 6.8e6 / 2.25e7 = 0.30; see `reports/perf-notes.md`).
+/// the same day: 6.8e6 / 2.25e7 = 0.30; see `docs/perf-notes.md`).
 pub const RATIO_3D_TO_2D: f64 = 0.28;
 
 /// The throughputs the report prices a claim's cost to decide with [grain-steps per core-second]:

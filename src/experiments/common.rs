@@ -34,7 +34,7 @@ pub struct PileRun {
     /// Time step [sqrt(d/g)]; None: the default.
     pub dt: Option<f64>,
     /// Put resting grains to sleep ([`crate::dem::sleep`], default thresholds): pays off when
-    /// feeding is slow (T = 80), costs about 18% when it is fast (T = 2; reports/perf-notes.md).
+    /// feeding is slow (T = 80), costs about 18% when it is fast (T = 2; docs/perf-notes.md).
     pub sleep: bool,
 }
 
