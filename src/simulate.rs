@@ -94,20 +94,37 @@ pub fn prepared_scene<D: TableDim>(
     // A freshly built pile is saved and then continued from its saved state, like a cached one:
     // both paths then run the same code from the same bits (continuing the in-memory scene would
     // differ in the last bits, through the forces re-evaluated on loading, and diverge).
+    cached_scene(
+        cfg,
+        &path,
+        "a cached pile: delete the file to rebuild it",
+        || Ok(SceneState::capture(&build_scene::<D>(cfg)?, cfg).to_text()),
+    )
+}
+
+/// The scene saved at `path` (made by `make` and saved there first if it is missing), restored
+/// with its feeder, sleeping and sorting set from `cfg`. A made scene is saved and then
+/// continued from its saved state, like a cached one, so both paths run the same code from the
+/// same bits. `refused` says what to do with a file that is refused.
+fn cached_scene<D: TableDim>(
+    cfg: &SceneConfig,
+    path: &Path,
+    refused: &str,
+    make: impl FnOnce() -> Result<String, DemError>,
+) -> Result<Scene<D>, DemError> {
     let text = if path.exists() {
-        std::fs::read(&path).map_err(|e| DemError::io(&path, e))?
+        std::fs::read(path).map_err(|e| DemError::io(path, e))?
     } else {
-        let scene = build_scene::<D>(cfg)?;
-        let text = SceneState::capture(&scene, cfg).to_text();
-        write_atomic(&path, text.as_bytes()).map_err(|e| DemError::Write {
-            path: path.clone(),
+        let text = make()?;
+        write_atomic(path, text.as_bytes()).map_err(|e| DemError::Write {
+            path: path.to_path_buf(),
             message: e.to_string(),
         })?;
         text.into_bytes()
     };
-    let state = SceneState::<D>::from_text(&text, &path).map_err(|e| match e {
+    let state = SceneState::<D>::from_text(&text, path).map_err(|e| match e {
         DemError::State { path, message } => DemError::State {
-            message: format!("{message} (a cached pile: delete the file to rebuild it)"),
+            message: format!("{message} ({refused})"),
             path,
         },
         other => other,
@@ -171,35 +188,19 @@ pub fn steady_scene<D: TableDim>(
     }
     let (key, seed) = steady_key(cfg, grow);
     let path = cache_dir.join(format!("{key}.json"));
-    let text = {
-        let _one = STEADY_LOCK.lock().unwrap_or_else(|e| e.into_inner());
-        if path.exists() {
-            std::fs::read(&path).map_err(|e| DemError::io(&path, e))?
-        } else {
+    let _one = STEADY_LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    cached_scene(
+        cfg,
+        &path,
+        "a cached steady pile: delete the file to regrow it",
+        || {
             let mut grow_cfg = cfg.clone();
             grow_cfg.seed = seed;
             let mut scene = prepared_scene::<D>(&grow_cfg, cache_dir)?;
             scene.run(grow, cfg.sample_dt, |_| {})?;
-            let text = SceneState::capture(&scene, &grow_cfg).to_text();
-            write_atomic(&path, text.as_bytes()).map_err(|e| DemError::Write {
-                path: path.clone(),
-                message: e.to_string(),
-            })?;
-            text.into_bytes()
-        }
-    };
-    let state = SceneState::<D>::from_text(&text, &path).map_err(|e| match e {
-        DemError::State { path, message } => DemError::State {
-            message: format!("{message} (a cached steady pile: delete the file to regrow it)"),
-            path,
+            Ok(SceneState::capture(&scene, &grow_cfg).to_text())
         },
-        other => other,
-    })?;
-    let mut scene = state.restore();
-    scene.feeder = Scene::<D>::feeder_from(cfg, scene.world.t);
-    scene.world.set_sleep(cfg.sleep);
-    scene.world.sort_every = cfg.sort_steps;
-    Ok(scene)
+    )
 }
 
 /// [`prepared_scene`] for 2D.

@@ -275,6 +275,17 @@ impl Experiment for Lifetime {
                 .with("avalanches", "1", n_runs)
                 .with("cut", "1", n_cut),
         )?;
+        // The paper's "about 3 to 4", drawn on every T_a plot.
+        let paper_band: Vec<plot::HLine> = [
+            (paper.t_a[0], Some("paper: about 3 to 4")),
+            (paper.t_a[1], None),
+        ]
+        .into_iter()
+        .map(|(y, label)| plot::HLine {
+            y,
+            label: label.map(Into::into),
+        })
+        .collect();
         let svg = plot::scatter_svg(&plot::ScatterPlot {
             title: format!(
                 "mean avalanche lifetime T_a (k > {} m g d), H = {}, T = {}",
@@ -288,16 +299,7 @@ impl Experiment for Lifetime {
                 y: ta_col,
                 y_err: Some(ta_err),
             }],
-            h_lines: vec![
-                plot::HLine {
-                    y: paper.t_a[0],
-                    label: Some("paper: about 3 to 4".into()),
-                },
-                plot::HLine {
-                    y: paper.t_a[1],
-                    label: None,
-                },
-            ],
+            h_lines: paper_band.clone(),
             ..Default::default()
         })?;
         ctx.write_svg("lifetime.svg", svg)?;
@@ -355,16 +357,7 @@ impl Experiment for Lifetime {
                 y: plot::Axis::linear("T_a [sqrt(d/g)]"),
                 groups,
                 connect: true,
-                h_lines: vec![
-                    plot::HLine {
-                        y: paper.t_a[0],
-                        label: Some("paper: about 3 to 4".into()),
-                    },
-                    plot::HLine {
-                        y: paper.t_a[1],
-                        label: None,
-                    },
-                ],
+                h_lines: paper_band.clone(),
                 ..Default::default()
             })?;
             ctx.write_svg(&format!("{file}.svg"), svg)?;
