@@ -227,8 +227,10 @@ pub fn git_info(dir: &Path) -> (Option<String>, Option<bool>) {
         "--porcelain",
         "--untracked-files=no",
         "--",
-        ".",
-        ":(exclude)reports",
+        // From the repository's top, whatever folder `dir` is (an output folder lies under
+        // reports/, which a pathspec relative to it would leave as the only place looked at).
+        ":(top)",
+        ":(top,exclude)reports",
     ])
     .map(|s| !s.is_empty());
     (Some(commit), dirty)
@@ -462,5 +464,44 @@ mod tests {
         let d = std::env::temp_dir();
         let (commit, dirty) = git_info(&d.join("surely-not-a-repo-sandpile"));
         assert!(commit.is_none() && dirty.is_none());
+    }
+
+    /// Dirty means a change outside reports/, seen from an output folder under reports/ (where
+    /// runs call it from): a changed output is not dirty, a changed source file is.
+    #[test]
+    fn dirty_flag_ignores_reports_only() {
+        let repo = std::env::temp_dir().join(format!("sandpile-gitinfo-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&repo);
+        let out = repo.join("reports/quick/x");
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::write(repo.join("code.rs"), "a").unwrap();
+        std::fs::write(out.join("data.csv"), "1").unwrap();
+        let git = |args: &[&str]| {
+            let ok = Command::new("git")
+                .arg("-C")
+                .arg(&repo)
+                .args(["-c", "user.name=t", "-c", "user.email=t@t"])
+                .args(args)
+                .output()
+                .map(|o| o.status.success())
+                .unwrap_or(false);
+            assert!(ok, "git {args:?}");
+        };
+        if Command::new("git").arg("--version").output().is_err() {
+            return; // no git on this machine: nothing to check
+        }
+        git(&["init", "-q"]);
+        git(&["add", "."]);
+        git(&["commit", "-q", "-m", "x"]);
+        assert_eq!(git_info(&out).1, Some(false));
+        std::fs::write(out.join("data.csv"), "2").unwrap();
+        assert_eq!(
+            git_info(&out).1,
+            Some(false),
+            "a changed output is not dirty"
+        );
+        std::fs::write(repo.join("code.rs"), "b").unwrap();
+        assert_eq!(git_info(&out).1, Some(true), "a changed source file is");
+        let _ = std::fs::remove_dir_all(&repo);
     }
 }
