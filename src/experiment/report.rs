@@ -213,6 +213,33 @@ fn commit_text(m: &Manifest) -> String {
     }
 }
 
+/// Where the sections came from: the commit(s) their manifests name, how many sections each,
+/// and a warning for mixed or dirty provenance.
+fn provenance(entries: &[Entry]) -> String {
+    let mut by: std::collections::BTreeMap<String, usize> = std::collections::BTreeMap::new();
+    for e in entries {
+        if let Status::Done(d) = &e.status {
+            *by.entry(commit_text(&d.manifest)).or_default() += 1;
+        }
+    }
+    let dirty = by.keys().any(|k| k.contains("uncommitted"));
+    let list: Vec<String> = by.iter().map(|(c, n)| format!("{c} ({n})")).collect();
+    match (by.len(), dirty) {
+        (0, _) => "no section run yet".into(),
+        (1, false) => format!("every section from commit {}", list[0]),
+        _ => format!(
+            "sections from {} commits: {}{}",
+            by.len(),
+            list.join(", "),
+            if dirty {
+                "; WARNING: some with uncommitted changes"
+            } else {
+                "; WARNING: mixed provenance"
+            }
+        ),
+    }
+}
+
 fn verdict_class(v: &str) -> &'static str {
     match v {
         REPRODUCED => "ok",
@@ -412,10 +439,11 @@ fn render_html(entries: &[Entry], profile: Profile) -> String {
     let _ = writeln!(
         h,
         "<p class=\"sub\">Reproduction of {} &middot; profile <b>{profile}</b> &middot; {n_done} of {} \
-         experiments run &middot; <code>sandpile</code> {}</p>",
+         experiments run &middot; <code>sandpile</code> {} &middot; {}</p>",
         esc(PAPER_AUTHOR),
         entries.len(),
-        env!("CARGO_PKG_VERSION")
+        env!("CARGO_PKG_VERSION"),
+        esc(&provenance(entries))
     );
 
     // How to regenerate.
@@ -716,9 +744,10 @@ fn render_markdown(entries: &[Entry], profile: Profile) -> String {
     let _ = writeln!(
         md,
         "Reproduction of {PAPER_AUTHOR}. Profile **{profile}**; {n_done} of {} experiments run; \
-         `sandpile` {}. The HTML version of this page (`index.html`) has the plots inline.\n",
+         `sandpile` {}; {}. The HTML version of this page (`index.html`) has the plots inline.\n",
         entries.len(),
-        env!("CARGO_PKG_VERSION")
+        env!("CARGO_PKG_VERSION"),
+        provenance(entries)
     );
     let _ = writeln!(md, "## How to regenerate\n");
     let _ = writeln!(
