@@ -212,6 +212,11 @@ pub struct Comparison {
     /// The grain-steps' dimension (2 or 3), for the throughput that prices them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dim: Option<usize>,
+    /// The degrees of freedom of a Student-t error (replicas or blocks less one), whose 95%
+    /// interval is wider than the normal one: the cost to decide then scales the normal
+    /// half-width, since more replicas also shrink the t factor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dof: Option<usize>,
     /// A check of the package's own (an engine shortcut's effect), not a claim of the paper.
     #[serde(default, skip_serializing_if = "is_false")]
     pub check: bool,
@@ -247,6 +252,7 @@ impl Comparison {
             scale_to_decide: None,
             grain_steps: None,
             dim: None,
+            dof: None,
             check: false,
             points: Vec::new(),
             note: String::new(),
@@ -326,6 +332,7 @@ impl Comparison {
             scale_to_decide: None,
             grain_steps: None,
             dim: None,
+            dof: None,
             check: false,
             points: Vec::new(),
             note: String::new(),
@@ -358,8 +365,16 @@ impl Comparison {
             None => UNDECIDED,
         }
         .into();
+        // With a Student-t error the half-widths shrink faster than 1/sqrt(n) at first: scale
+        // the normal ones (z / t of the half-widths).
+        let normal = self
+            .dof
+            .map_or(1.0, |k| Z95 / crate::analysis::blocks::student_t95(k));
         self.scale_to_decide = match self.interval {
-            Some(ci) if self.verdict == UNDECIDED => scale_to_decide(self.ours, ci, rule),
+            Some([a, b]) if self.verdict == UNDECIDED => {
+                let x = self.ours;
+                scale_to_decide(x, [x - (x - a) * normal, x + (b - x) * normal], rule)
+            }
             _ => None,
         };
     }
@@ -391,6 +406,13 @@ impl Comparison {
     /// Replaces the paper text (builder), e.g. `-0.96 (Fig. 4)`.
     pub fn with_paper_text(mut self, text: impl Into<String>) -> Self {
         self.paper = Some(text.into());
+        self
+    }
+
+    /// Says the error is Student's with `dof` degrees of freedom (builder; see [`Comparison::dof`]).
+    pub fn with_dof(mut self, dof: usize) -> Self {
+        self.dof = Some(dof.max(1));
+        self.redecide();
         self
     }
 
@@ -653,6 +675,12 @@ mod tests {
         let c = Comparison::range("T_a", "", 2.12, Some(0.5), (3.0, 4.0), "");
         let s = c.scale_to_decide.unwrap();
         assert!((s - (Z95 * 0.5 / 0.88f64).powi(2)).abs() < 1e-12, "{s}");
+        // A Student-t error with 1 degree of freedom (2 replicas): the cost scales the normal
+        // half-width, t_1 = 12.706 times narrower relative to the t one.
+        let t1 = Comparison::claim("r", "", 0.64, Some(2.0), "", Rule::above(0.3, "")).with_dof(1);
+        let s1 = t1.scale_to_decide.unwrap();
+        let expected = (Z95 * 2.0 * (Z95 / 12.706) / 0.34f64).powi(2);
+        assert!((s1 - expected).abs() < 1e-12, "{s1}");
         // On the edge no amount decides.
         let c = Comparison::claim("r", "", 0.3, Some(0.1), "", Rule::above(0.3, ""));
         assert_eq!((c.verdict.as_str(), c.scale_to_decide), (UNDECIDED, None));

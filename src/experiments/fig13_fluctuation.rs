@@ -152,6 +152,11 @@ impl Experiment for Fig13 {
                 format!("w={}", sweep.widths[last]),
                 format!("w={}", sweep.widths[0]),
             ])
+            .with_dof(
+                sweep.replicas[last]
+                    .min(sweep.replicas[0])
+                    .saturating_sub(1) as usize,
+            )
             .with_note(format!(
                 "ours: f at the largest w minus f at the smallest, errors over replicas; f rises \
                  at every step in w: {}; {}",

@@ -212,6 +212,7 @@ impl Experiment for Lifetime {
                     "about 3 to 4",
                 )
                 .from_points([format!("w={w}")])
+                .with_dof(per_replica_n.saturating_sub(1))
             } else {
                 Comparison::info(format!("T_a, w = {w}"), "sqrt(d/g)", mean)
             };
@@ -249,6 +250,11 @@ impl Experiment for Lifetime {
                 format!("w={}", sweep.widths[last]),
                 format!("w={}", sweep.widths[0]),
             ])
+            .with_dof(
+                sweep.replicas[last]
+                    .min(sweep.replicas[0])
+                    .saturating_sub(1) as usize,
+            )
             .with_note(sweep.note()),
         );
         doc.number("T_a_mean_over_w", m);
