@@ -60,12 +60,18 @@ pub fn block_means(x: &[f64], len: usize) -> Vec<f64> {
 }
 
 /// Mean and standard error of independent values `v` (block means or replicas' values): NaN
-/// error for fewer than [`MIN_BLOCKS`] values; the sample std / sqrt(n) widened by t_{n-1} / z
-/// ([`student_t95`]), so that mean +- 1.96 errors is Student's 95% interval.
+/// error for fewer than [`MIN_BLOCKS`] values ([`mean_and_error_from`]).
 pub fn mean_and_error(v: &[f64]) -> (f64, f64) {
+    mean_and_error_from(v, MIN_BLOCKS)
+}
+
+/// Mean and standard error of independent values `v`, NaN error for fewer than `min` (>= 2)
+/// values: the sample std / sqrt(n) widened by t_{n-1} / z ([`student_t95`]), so that mean
+/// +- 1.96 errors is Student's 95% interval.
+pub fn mean_and_error_from(v: &[f64], min: usize) -> (f64, f64) {
     let n = v.len() as f64;
     let mean = v.iter().sum::<f64>() / n;
-    if v.len() < MIN_BLOCKS {
+    if v.len() < min.max(2) {
         return (mean, f64::NAN);
     }
     let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);

@@ -295,14 +295,7 @@ pub fn finite_or_zero(v: &[f64]) -> Vec<f64> {
 /// +- 1.96 errors, is Student's for few values (2 values: x 6.5, 4: x 1.6, 16: x 1.09). The error
 /// of a single value is not known: NaN, which keeps a verdict resting on it undecided.
 pub fn mean_sem(v: &[f64]) -> (f64, f64) {
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    if v.len() < 2 {
-        return (mean, f64::NAN);
-    }
-    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    let widen = crate::analysis::blocks::student_t95(v.len() - 1) / crate::experiment::result::Z95;
-    (mean, widen * (var / n).sqrt())
+    crate::analysis::blocks::mean_and_error_from(v, 2)
 }
 
 /// The largest relative change of the grain count between the halves of a sampled series that
