@@ -11,6 +11,15 @@
 # compute nodes. Set the time limit from the plan's per-shard estimates (each line's comment),
 # with a margin: `sbatch --time=HH:MM:SS ...` overrides the default below. Export
 # SANDPILE_STATE_DIR to a shared directory so that every shard reuses the prepared initial piles.
+#
+# At the time limit Slurm sends SIGTERM, then SIGKILL after its grace time (KillWait, often 30 s).
+# On SIGTERM (or SIGINT) `sandpile run` checkpoints every running task at its next unit of
+# simulated time, starts no other, and exits 143 (130 for SIGINT) within seconds; resubmitting the
+# same array element resumes it with the bits of an uninterrupted run. `--signal=B:TERM@120` below
+# sends the SIGTERM two minutes early, so even a slow file system has time to take the checkpoint
+# (`exec` makes sandpile the batch step's process, so it receives the signal itself). A second
+# signal exits at once.
+#SBATCH --signal=B:TERM@120
 #SBATCH --job-name=sandpile-shard
 #SBATCH --cpus-per-task=1
 #SBATCH --time=24:00:00

@@ -15,9 +15,17 @@
 # committed each time), so the stop loses at most one checkpoint interval and the next sitting
 # resumes with the same command. Pause it while anything is timed: kill -STOP -<pid of this
 # script>, then kill -CONT -<pid>.
+#
+#   scripts/decide.sh stop            # end a sitting: SIGTERM to the campaign, then commit
+#
+# `stop` sends SIGTERM to the running campaign (its pid is in reports/decide/.campaign.pid, not
+# committed): the running experiment checkpoints every task in flight at its next unit of
+# simulated time and exits 143, this script commits those checkpoints and stops the queue, so a
+# sitting's end costs nothing computed. (`checkpoint` commits whatever checkpoints are on disk
+# without stopping anything.)
 set -u
 cd "$(dirname "$0")/.."
-QUEUE=${DECIDE_QUEUE:-"fig4 fig5 lifetime fig13 fig14 sleep-effect"}
+QUEUE=${DECIDE_QUEUE:-"fig4 fig5 sleep-effect lifetime fig13 fig14"}
 EVERY=${DECIDE_COMMIT_EVERY:-600}
 COMMIT=${DECIDE_COMMIT:-1}
 BIN=${SANDPILE_BIN:-target/release/sandpile}
@@ -40,24 +48,51 @@ commit() {
 }
 FINISHED=(':(glob)reports/decide/*/tasks/*.csv.gz' ':(glob)reports/decide/*/tasks/cache-stamp.json')
 
+PIDFILE=reports/decide/.campaign.pid
 if [ "${1:-}" = checkpoint ]; then
   commit "checkpoints of the running tasks" reports/decide
   exit 0
 fi
+if [ "${1:-}" = stop ]; then
+  pid=$(cat "$PIDFILE" 2>/dev/null) || { echo "decide.sh: no campaign running ($PIDFILE)" >&2; exit 1; }
+  kill -CONT -- "-$pid" 2>/dev/null # in case it was paused
+  kill -TERM "$pid" || exit 1
+  while kill -0 "$pid" 2>/dev/null; do sleep 1; done
+  echo "decide.sh: campaign $pid stopped"
+  exit 0
+fi
+
+mkdir -p reports/decide
+echo $$ > "$PIDFILE"
+child=
+on_stop() {
+  echo "$(date -u +%FT%TZ) stop requested"
+  if [ -n "$child" ]; then
+    kill -TERM "$child" 2>/dev/null
+    wait "$child"
+    echo "$(date -u +%FT%TZ) $name: rc=$? (stopped)"
+  fi
+  commit "checkpoints at a stop ($name)" reports/decide
+  rm -f "$PIDFILE"
+  exit 143
+}
+trap on_stop TERM INT
 
 for name in $QUEUE; do
   start=$(date +%s)
   echo "$(date -u +%FT%TZ) $name: start"
   nice -n 19 "$BIN" run "$name" --profile decide --no-progress &
-  pid=$!
-  while kill -0 "$pid" 2>/dev/null; do
-    for _ in $(seq "$EVERY"); do kill -0 "$pid" 2>/dev/null || break; sleep 1; done
-    kill -0 "$pid" 2>/dev/null && commit "$name, finished tasks so far" "${FINISHED[@]}"
+  child=$!
+  while kill -0 "$child" 2>/dev/null; do
+    for _ in $(seq "$EVERY"); do kill -0 "$child" 2>/dev/null || break; sleep 1; done
+    kill -0 "$child" 2>/dev/null && commit "$name, finished tasks so far" "${FINISHED[@]}"
   done
-  wait "$pid"
+  wait "$child"
   rc=$?
+  child=
   echo "$(date -u +%FT%TZ) $name: rc=$rc after $(( $(date +%s) - start )) s"
   commit "$name finished (rc=$rc)" reports/decide
   [ "$rc" = 0 ] || { echo "decide.sh: $name failed; fix it and run again to resume" >&2; exit "$rc"; }
 done
 "$BIN" report --profile decide && commit "report" reports/decide
+rm -f "$PIDFILE"

@@ -13,6 +13,8 @@
 //!   results beside the paper's numbers, the report, goldens.
 //! - [`experiments`]: one module per figure or table of the paper, composed from the parts above.
 //! - [`simulate`]: a free scene from a config: prepared (cached) pile, warm-up, sampled series.
+//! - [`interrupt`]: stop requests (SIGTERM, SIGINT) that the simulation loop turns into a
+//!   checkpoint, and the per-task clock that counts a resumed task's earlier sittings.
 //!
 //! Units are the paper's: length d (the largest grain diameter), time sqrt(d/g), mass m (a grain
 //! of diameter d); energies in m g d.
@@ -26,5 +28,6 @@ pub mod bench;
 pub mod dem;
 pub mod experiment;
 pub mod experiments;
+pub mod interrupt;
 pub mod observe;
 pub mod simulate;

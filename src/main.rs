@@ -174,8 +174,13 @@ fn exit_code(e: &(dyn std::error::Error + 'static)) -> u8 {
 /// stopped by a guard (a blow-up: non-finite value or overlap beyond half a radius; the last
 /// checkpoint stays); 1 a failed read or write. Experiment commands keep the framework's codes
 /// (1 failure, 2 config or usage, 3 verify mismatch, 4 missing dependency), except that a task
-/// stopped by a guard is 3 too.
+/// stopped by a guard is 3 too. A run stopped by SIGTERM or SIGINT exits 128 + the signal (143,
+/// 130) after checkpointing ([`sandpile::interrupt`]).
 fn main() -> ExitCode {
+    // SIGTERM / SIGINT become a stop request: checkpoint, then exit 128 + signal.
+    if let Err(e) = sandpile::interrupt::install() {
+        eprintln!("warning: cannot handle SIGTERM/SIGINT ({e}); a stop kills the run");
+    }
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -43,6 +43,7 @@ use crate::dem::scene::{build_scene, Scene, TableDim};
 use crate::dem::state::{decode, encode, SceneState};
 use crate::experiment::atomic::{remove_stale_temp_files, sha256_hex, write_atomic};
 use crate::experiment::Table;
+use crate::interrupt;
 use crate::observe::{
     ke_bins, sample, sample_3d, slope_angles, OBSERVABLE_COLUMNS, OBSERVABLE_COLUMNS_3D,
 };
@@ -84,7 +85,8 @@ pub fn pile_key(cfg: &SceneConfig) -> String {
 
 /// The prepared pile of dimension `D` for `cfg` with its feeder set from `cfg`: loaded from the
 /// cache in `cache_dir` if present, else built (poured and settled) and saved there. A cached file
-/// that is refused (damaged, another version) is an error naming it; deleting it rebuilds it.
+/// that is refused (its sha256 differs from the one recorded in it, or another version) is
+/// reported on stderr and rebuilt.
 pub fn prepared_scene<D: TableDim>(
     cfg: &SceneConfig,
     cache_dir: &Path,
@@ -112,23 +114,38 @@ fn cached_scene<D: TableDim>(
     refused: &str,
     make: impl FnOnce() -> Result<String, DemError>,
 ) -> Result<Scene<D>, DemError> {
-    let text = if path.exists() {
-        std::fs::read(path).map_err(|e| DemError::io(path, e))?
+    // A cached file is checked against the sha256 its header recorded when it was written
+    // (`SceneState::from_text`); one that is refused (edited, damaged, another version) is
+    // reported and made again, never used.
+    let cached = if path.exists() {
+        let bytes = std::fs::read(path).map_err(|e| DemError::io(path, e))?;
+        match SceneState::<D>::from_text(&bytes, path) {
+            Ok(state) => Some(state),
+            Err(e) => {
+                eprintln!("{e}: making it again");
+                None
+            }
+        }
     } else {
-        let text = make()?;
-        write_atomic(path, text.as_bytes()).map_err(|e| DemError::Write {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        text.into_bytes()
+        None
     };
-    let state = SceneState::<D>::from_text(&text, path).map_err(|e| match e {
-        DemError::State { path, message } => DemError::State {
-            message: format!("{message} ({refused})"),
-            path,
-        },
-        other => other,
-    })?;
+    let state = match cached {
+        Some(state) => state,
+        None => {
+            let text = make()?;
+            write_atomic(path, text.as_bytes()).map_err(|e| DemError::Write {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            })?;
+            SceneState::<D>::from_text(text.as_bytes(), path).map_err(|e| match e {
+                DemError::State { path, message } => DemError::State {
+                    message: format!("{message} ({refused})"),
+                    path,
+                },
+                other => other,
+            })?
+        }
+    };
     let mut scene = state.restore();
     scene.feeder = Scene::<D>::feeder_from(cfg, scene.world.t);
     scene.world.set_sleep(cfg.sleep);
@@ -197,10 +214,39 @@ pub fn steady_scene<D: TableDim>(
             let mut grow_cfg = cfg.clone();
             grow_cfg.seed = seed;
             let mut scene = prepared_scene::<D>(&grow_cfg, cache_dir)?;
-            scene.run(grow, cfg.sample_dt, |_| {})?;
+            grow_pile(&mut scene, grow, cfg.sample_dt)?;
             Ok(SceneState::capture(&scene, &grow_cfg).to_text())
         },
     )
+}
+
+/// Feeds `scene` for `grow` [sqrt(d/g)] as one `Scene::run` would, in pieces of about one time
+/// unit with a look for a stop request between them (a growth is not checkpointed: a stop loses
+/// it, and the next attempt grows the pile again from the prepared one).
+fn grow_pile<D: TableDim>(scene: &mut Scene<D>, grow: f64, sample_dt: f64) -> Result<(), DemError> {
+    let dt = scene.world.dt;
+    let total = (grow / dt).round() as u64;
+    let per_sample = ((sample_dt / dt).round() as u64).max(1);
+    let poll = per_sample * ((1.0 / sample_dt).round() as u64).max(1);
+    let mut done = 0;
+    while done < total {
+        let piece = poll.min(total - done);
+        let span = if piece == total {
+            grow
+        } else {
+            piece as f64 * dt
+        };
+        scene.run(span, sample_dt, |_| {})?;
+        done += piece;
+        if let (Some(signal), true) = (interrupt::requested(), done < total) {
+            return Err(DemError::Interrupted {
+                signal,
+                t: scene.world.t,
+                checkpointed: false,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// [`prepared_scene`] for 2D.
@@ -318,6 +364,10 @@ pub struct Progress {
     pub particle_steps: f64,
     /// Wall time of the attempts before the current one [s].
     pub wall_time_s: f64,
+    /// CPU time of the attempts before the current one [s] (0 in checkpoints of before it was
+    /// kept).
+    #[serde(default)]
+    pub cpu_time_s: f64,
     /// How many times the run resumed.
     pub resumed: u32,
     /// The step count of the prepared pile the run started from.
@@ -519,7 +569,7 @@ fn write_checkpoint<D: Observed>(
     progress: &mut Progress,
     records: &[f64],
     width: usize,
-    wall_now: f64,
+    (wall_now, cpu_now): (f64, f64),
 ) -> Result<(), DemError> {
     scene.world.check_guards()?;
     scene.world.rebuild_neighbors();
@@ -542,6 +592,7 @@ fn write_checkpoint<D: Observed>(
     }
     let mut p = progress.clone();
     p.wall_time_s += wall_now;
+    p.cpu_time_s += cpu_now;
     let ck = Checkpoint {
         progress: p,
         scene: SceneState::capture_exact(scene, cfg),
@@ -564,6 +615,13 @@ pub fn run_from<D: Observed>(
 ) -> Result<RunOutput<D>, DemError> {
     cfg.validate()?;
     let start = Instant::now();
+    let cpu0 = interrupt::thread_cpu_time();
+    let elapsed = || {
+        (
+            start.elapsed().as_secs_f64(),
+            interrupt::thread_cpu_time() - cpu0,
+        )
+    };
     let n_bins = if cfg.ke_bin_width > 0.0 {
         (cfg.width / cfg.ke_bin_width).ceil() as usize
     } else {
@@ -578,7 +636,10 @@ pub fn run_from<D: Observed>(
         None => None,
     };
     let (mut scene, mut progress, mut records) = match resumed {
-        Some(r) => r,
+        Some(r) => {
+            interrupt::add_prior_time(r.1.wall_time_s, r.1.cpu_time_s);
+            r
+        }
         None => {
             let scene = (source.start)()?;
             let progress = Progress {
@@ -587,6 +648,7 @@ pub fn run_from<D: Observed>(
                 t0: 0.0,
                 particle_steps: 0.0,
                 wall_time_s: 0.0,
+                cpu_time_s: 0.0,
                 resumed: 0,
                 steps0: scene.world.steps,
                 chunks: Vec::new(),
@@ -596,6 +658,8 @@ pub fn run_from<D: Observed>(
     };
     let dt = scene.world.dt;
     let per_sample = ((cfg.sample_dt / dt).round() as u64).max(1);
+    // Steps between looks for a stop request: whole sample intervals, about one time unit.
+    let poll = per_sample * ((1.0 / cfg.sample_dt).round() as u64).max(1);
     // Checkpoint steps: whole numbers of sample intervals from the start of each phase.
     let every = match (&ck_dir, cfg.checkpoint_every) {
         (Some(_), Some(e)) => Some(((e / cfg.sample_dt).round() as u64).max(1) * per_sample),
@@ -630,50 +694,84 @@ pub fn run_from<D: Observed>(
                 Some(k) => (k - progress.done % k).min(total - progress.done),
                 None => total - progress.done,
             };
-            // One call for a whole phase, as without checkpoints; else whole chunks of steps
-            // (the same steps and samples: chunks end on sample steps).
-            let span = if chunk == total {
-                duration
-            } else {
-                chunk as f64 * dt
-            };
-            let particle_steps = &mut progress.particle_steps;
-            let records = &mut records;
-            let bins = &mut bins;
-            let bad_extra = &mut bad_extra;
-            scene.run(span, cfg.sample_dt, |s| {
-                if phase == Phase::Sampling {
-                    let t = s.world.t - t0;
-                    records.extend(D::sample_row(s, t));
-                    let extra = (source.extra)(s);
-                    if extra.len() != n_extra {
-                        bad_extra.get_or_insert(extra.len());
+            // The chunk runs in pieces of whole sample intervals (about one time unit each) with
+            // a look for a stop request between them: the same steps and samples as one call,
+            // since `Scene::run` keeps no state between calls and the pieces end on sample steps.
+            let mut left = chunk;
+            while left > 0 {
+                let piece = left.min(poll);
+                // One call for a whole phase, as without checkpoints; else whole pieces of steps.
+                let span = if piece == total {
+                    duration
+                } else {
+                    piece as f64 * dt
+                };
+                let particle_steps = &mut progress.particle_steps;
+                let records = &mut records;
+                let bins = &mut bins;
+                let bad_extra = &mut bad_extra;
+                scene.run(span, cfg.sample_dt, |s| {
+                    if phase == Phase::Sampling {
+                        let t = s.world.t - t0;
+                        records.extend(D::sample_row(s, t));
+                        let extra = (source.extra)(s);
+                        if extra.len() != n_extra {
+                            bad_extra.get_or_insert(extra.len());
+                        }
+                        records.extend(
+                            extra
+                                .into_iter()
+                                .chain(std::iter::repeat(f64::NAN))
+                                .take(n_extra),
+                        );
+                        if n_bins > 0 {
+                            ke_bins(&s.world.grains, cfg.ke_bin_width, n_bins, bins);
+                            records.extend_from_slice(bins);
+                        }
                     }
-                    records.extend(
-                        extra
-                            .into_iter()
-                            .chain(std::iter::repeat(f64::NAN))
-                            .take(n_extra),
-                    );
-                    if n_bins > 0 {
-                        ke_bins(&s.world.grains, cfg.ke_bin_width, n_bins, bins);
-                        records.extend_from_slice(bins);
-                    }
+                    *particle_steps += s.mobile_count() as f64 * (cfg.sample_dt / s.world.dt);
+                })?;
+                if let Some(got) = bad_extra {
+                    return Err(DemError::config(
+                        "extra columns",
+                        got,
+                        format!("{n_extra} values per sample, as many as named"),
+                    ));
                 }
-                *particle_steps += s.mobile_count() as f64 * (cfg.sample_dt / s.world.dt);
-            })?;
-            if let Some(got) = bad_extra {
-                return Err(DemError::config(
-                    "extra columns",
-                    got,
-                    format!("{n_extra} values per sample, as many as named"),
-                ));
+                left -= piece;
+                progress.done += piece;
+                let finished = phase == Phase::Sampling && progress.done == total;
+                if let (Some(signal), false) = (interrupt::requested(), finished) {
+                    let checkpointed = ck_dir.is_some() && every.is_some();
+                    if let (true, Some(dir)) = (checkpointed, &ck_dir) {
+                        write_checkpoint(
+                            &mut scene,
+                            cfg,
+                            dir,
+                            &mut progress,
+                            records,
+                            width,
+                            elapsed(),
+                        )?;
+                    }
+                    return Err(DemError::Interrupted {
+                        signal,
+                        t: scene.world.t,
+                        checkpointed,
+                    });
+                }
             }
-            progress.done += chunk;
             if let (Some(k), Some(dir)) = (every, &ck_dir) {
                 if progress.done % k == 0 && progress.done < total {
-                    let wall = start.elapsed().as_secs_f64();
-                    write_checkpoint(&mut scene, cfg, dir, &mut progress, records, width, wall)?;
+                    write_checkpoint(
+                        &mut scene,
+                        cfg,
+                        dir,
+                        &mut progress,
+                        &records,
+                        width,
+                        elapsed(),
+                    )?;
                 }
             }
         }
@@ -693,7 +791,7 @@ pub fn run_from<D: Observed>(
         }
         map
     });
-    let wall = progress.wall_time_s + start.elapsed().as_secs_f64();
+    let wall = progress.wall_time_s + elapsed().0;
     let (slope_left_deg, slope_right_deg) = slope_angles(&scene.world.grains, cfg.width);
     let summary = RunSummary {
         grains: scene.mobile_count(),

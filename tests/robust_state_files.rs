@@ -203,10 +203,12 @@ fn damaged_checkpoints_are_refused_with_a_clear_message() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A damaged cached pile is refused (exit 2) saying so and how to recover; after deleting it, the
-/// rebuilt pile gives the same data as before.
+/// A damaged cached pile (truncated, or one number edited in a well-formed way) is checked
+/// against the sha256 recorded in it when it was written (issue 37): the mismatch is reported,
+/// naming the file and both hashes, and the pile is rebuilt, never used; the rebuilt pile and the
+/// run's data are the same as before, bit for bit.
 #[test]
-fn damaged_pile_cache_is_refused_and_rebuilt_after_deletion() {
+fn damaged_pile_cache_is_reported_and_rebuilt() {
     let dir = temp_dir("pile");
     let state = dir.join("state");
     let cfg_path = dir.join("c.toml");
@@ -217,24 +219,48 @@ fn damaged_pile_cache_is_refused_and_rebuilt_after_deletion() {
     let pile = state.join(format!("{}.json", pile_key(&cfg)));
     let good = std::fs::read(&pile).unwrap();
     assert!(good.starts_with(b"sandpile-state v2 scene 2d sha256="));
+
+    // Truncated.
     std::fs::write(&pile, &good[..good.len() - 1]).unwrap();
     let (code, _, err) = simulate(&cfg_path, &dir.join("b"), &state);
-    assert_eq!(code, Some(2), "{err}");
+    assert_eq!(code, Some(0), "{err}");
     assert!(
-        err.contains("truncated") && err.contains("delete the file to rebuild"),
+        err.contains("truncated") && err.contains(&pile.display().to_string()),
         "{err}"
     );
-    std::fs::remove_file(&pile).unwrap();
-    let (code, _, err) = simulate(&cfg_path, &dir.join("c"), &state);
-    assert_eq!(code, Some(0), "{err}");
     assert_eq!(
         std::fs::read(&pile).unwrap(),
         good,
         "the rebuilt pile differs"
     );
-    assert_eq!(
-        std::fs::read(dir.join("a/observables.csv")).unwrap(),
-        std::fs::read(dir.join("c/observables.csv")).unwrap()
+
+    // One digit of the body changed, the length kept: only the hash can tell.
+    let text = String::from_utf8(good.clone()).unwrap();
+    let body_start = text.find('\n').unwrap() + 1;
+    let at = body_start
+        + text[body_start..]
+            .find(|c: char| c.is_ascii_digit() && c != '9')
+            .unwrap();
+    let mut edited = good.clone();
+    edited[at] += 1;
+    std::fs::write(&pile, &edited).unwrap();
+    let (code, _, err) = simulate(&cfg_path, &dir.join("c"), &state);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(
+        err.contains("sha256") && err.contains("differs") && err.contains("making it again"),
+        "{err}"
     );
+    assert_eq!(
+        std::fs::read(&pile).unwrap(),
+        good,
+        "the rebuilt pile differs"
+    );
+    for out in ["b", "c"] {
+        assert_eq!(
+            std::fs::read(dir.join("a/observables.csv")).unwrap(),
+            std::fs::read(dir.join(out).join("observables.csv")).unwrap(),
+            "{out}"
+        );
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }

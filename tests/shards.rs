@@ -68,6 +68,11 @@ fn normalised(m: &Manifest) -> Manifest {
     m.threads = 0;
     m.tasks_cached = 0;
     m.tasks_computed = 0;
+    // Compute times differ between runs; which tasks have one must not.
+    if let Some(c) = m.compute.as_mut() {
+        c.wall_s = 0.0;
+        c.cpu_s = 0.0;
+    }
     m
 }
 

@@ -3,7 +3,8 @@
 //! corrupted), and numerical failure detected at run time (with a diagnostic).
 //!
 //! [`DemError::exit_code`] is what the command line returns for each: 2 for bad input (a config
-//! or a state file refused), 3 for a run stopped by a guard, 1 for a failed read or write.
+//! or a state file refused), 3 for a run stopped by a guard, 1 for a failed read or write, 128 +
+//! the signal for a run stopped by SIGTERM or SIGINT.
 
 use std::path::{Path, PathBuf};
 
@@ -66,6 +67,17 @@ pub enum DemError {
         t: f64,
         /// The diagnostic: grain, overlap, speed, dt and the dt that would resolve it.
         message: String,
+    },
+    /// A stop was requested (SIGTERM, SIGINT: see [`crate::interrupt`]); a run with a checkpoint
+    /// folder wrote its checkpoint first, so the same command resumes it.
+    #[error("stopped by signal {signal} at t = {t:.3}{}", if *.checkpointed { " after writing a checkpoint" } else { "" })]
+    Interrupted {
+        /// The signal's number (15 SIGTERM, 2 SIGINT).
+        signal: i32,
+        /// Simulated time [sqrt(d/g)] of the stop.
+        t: f64,
+        /// Whether a checkpoint was written.
+        checkpointed: bool,
     },
 }
 
@@ -142,6 +154,7 @@ impl DemError {
             DemError::Config { .. } | DemError::Parse { .. } | DemError::State { .. } => 2,
             DemError::Unstable { .. } => 3,
             DemError::Io { .. } | DemError::Write { .. } => 1,
+            DemError::Interrupted { signal, .. } => (128 + signal).clamp(1, 255) as u8,
         }
     }
 }

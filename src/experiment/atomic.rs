@@ -65,6 +65,17 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
+/// Writes `value` to `path` as pretty JSON with a final newline, atomically ([`write_atomic`]).
+pub fn write_json(path: &Path, value: &impl serde::Serialize) -> Result<()> {
+    let mut text = serde_json::to_string_pretty(value).map_err(|e| ExperimentError::Serde {
+        action: "serialise",
+        what: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    text.push('\n');
+    write_atomic(path, text.as_bytes())
+}
+
 /// True if `name` (a file name, not a path) is a temporary file of [`write_atomic`].
 pub fn is_temp_file_name(name: &str) -> bool {
     name.starts_with('.') && name.contains(TEMP_MARKER)

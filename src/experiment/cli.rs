@@ -245,8 +245,13 @@ pub fn run(args: &RunArgs, registry: &Registry) -> Result<Vec<Manifest>> {
         } else {
             parent.join(e.name())
         };
-        if !is_target && is_up_to_date(&dir, e.name(), args.profile) {
-            continue;
+        if !is_target && dir.is_dir() {
+            // Looked at under a shared lock: a run of the dependency elsewhere is waited for,
+            // and its outputs are then reused if they are up to date.
+            let _reading = super::runner::lock_dir(&dir, true, &format!("`{}`", e.name()))?;
+            if is_up_to_date(&dir, e.name(), args.profile) {
+                continue;
+            }
         }
         let mut opts = RunOptions::new(args.profile, dir);
         opts.threads = args.threads;

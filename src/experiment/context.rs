@@ -53,11 +53,14 @@ use rayon::prelude::*;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
-use super::atomic::{is_temp_file_name, remove_stale_temp_files, sha256_hex, write_atomic};
+use super::atomic::{
+    is_temp_file_name, remove_stale_temp_files, sha256_file, sha256_hex, write_atomic, write_json,
+};
 use super::cost::TaskSize;
 use super::error::{BoxError, ExperimentError, Result};
 use super::manifest::{DependencyRecord, Manifest, SeedRecord, MANIFEST_FILE};
 use super::profile::{ExperimentConfig, Profile};
+use super::receipt::{is_receipt_name, read_receipt, write_receipt, ComputeTime, Receipt};
 use super::result::{ResultDoc, RESULT_FILE};
 use super::seed::derive_seed;
 use super::shard::{PlanEnd, PlannedTask};
@@ -247,13 +250,7 @@ impl CacheStamp {
     /// Writes the stamp to `<out_dir>/tasks/cache-stamp.json` atomically.
     pub(crate) fn write(&self, out_dir: &Path) -> Result<()> {
         let path = out_dir.join(CACHE_STAMP_FILE);
-        let mut text = serde_json::to_string_pretty(self).map_err(|e| ExperimentError::Serde {
-            action: "serialise",
-            what: path.display().to_string(),
-            message: e.to_string(),
-        })?;
-        text.push('\n');
-        write_atomic(&path, text.as_bytes())
+        write_json(&path, self)
     }
 }
 
@@ -298,6 +295,14 @@ pub struct RunContext {
     pub(crate) tasks_total: usize,
     pub(crate) tasks_cached: usize,
     pub(crate) tasks_computed: usize,
+    /// Wall and CPU seconds of the run's tasks over all their sittings, cached ones included
+    /// (from their receipts), and how many tasks have no known time.
+    pub(crate) compute: ComputeTime,
+    /// The task-cache hashes the directory's previous manifest recorded (read before it is
+    /// removed): the expected hashes of caches older than receipts.
+    old_records: HashMap<String, String>,
+    /// Shared locks held on the dependencies' directories while this run reads them.
+    dep_locks: HashMap<String, std::fs::File>,
 }
 
 impl RunContext {
@@ -317,6 +322,9 @@ impl RunContext {
             tasks_total: 0,
             tasks_cached: 0,
             tasks_computed: 0,
+            compute: ComputeTime::default(),
+            old_records: HashMap::new(),
+            dep_locks: HashMap::new(),
         }
     }
 
@@ -505,6 +513,11 @@ impl RunContext {
                     if let Ok(t) = Table::read_csv(&plain) {
                         t.write_csv(&gz)?;
                         std::fs::remove_file(&plain).map_err(|e| ExperimentError::io(&plain, e))?;
+                        let stale = super::receipt::receipt_path(&plain);
+                        if stale.exists() {
+                            std::fs::remove_file(&stale)
+                                .map_err(|e| ExperimentError::io(&stale, e))?;
+                        }
                     }
                 }
             }
@@ -533,13 +546,15 @@ impl RunContext {
         bar.set_prefix(experiment);
 
         let pool = Arc::clone(&self.setup.pool);
+        let old_records = std::mem::take(&mut self.old_records);
         let mut first_err: Option<ExperimentError> = None;
         let mut n_failed = 0;
+        let mut n_trusted = 0;
         let n_skipped = (0..n).filter(|&i| !selected[i] && !cached[i]).count();
         let mut start = 0;
         while start < n {
             let end = (start + chunk.max(1)).min(n);
-            let outcome: Vec<Option<Result<(Table, bool)>>> = pool.install(|| {
+            let outcome: Vec<Option<Result<Ran>>> = pool.install(|| {
                 (start..end)
                     .into_par_iter()
                     .map(|index| {
@@ -547,7 +562,15 @@ impl RunContext {
                             return None;
                         }
                         let path = tasks_dir.join(&names[index]);
-                        let r = run_one(experiment, index, &tasks[index], &path, cached[index], &f);
+                        let old = old_records.get(&format!("{TASKS_DIR}/{}", names[index]));
+                        let r = run_one(
+                            experiment,
+                            index,
+                            &tasks[index],
+                            &path,
+                            cached[index].then_some(old.map(String::as_str)),
+                            &f,
+                        );
                         bar.inc(1);
                         Some(r)
                     })
@@ -557,8 +580,15 @@ impl RunContext {
                 let index = start + offset;
                 match r {
                     None => {}
-                    Some(Ok((table, was_cached))) => {
+                    Some(Ok(Ran {
+                        table,
+                        cached: was_cached,
+                        receipt,
+                        trusted,
+                    })) => {
                         self.written.insert(format!("{TASKS_DIR}/{}", names[index]));
+                        self.compute.add(&receipt);
+                        n_trusted += usize::from(trusted);
                         if was_cached {
                             self.tasks_cached += 1;
                         } else {
@@ -581,7 +611,20 @@ impl RunContext {
             start = end;
         }
         bar.finish_and_clear();
+        self.old_records = old_records;
         self.tasks_total += n;
+        if n_trusted > 0 {
+            self.info(format!(
+                "{n_trusted} cached task(s) had no recorded hash (written before receipts were \
+                 kept, and no manifest lists them): their hashes are recorded now"
+            ));
+        }
+        if let (Some(signal), Some(_)) = (crate::interrupt::requested(), &first_err) {
+            return Err(ExperimentError::Interrupted {
+                experiment: experiment.to_string(),
+                signal,
+            });
+        }
         if let Some(e) = first_err {
             if n_failed > 1 {
                 self.info(format!(
@@ -618,6 +661,14 @@ impl RunContext {
         let out = &self.setup.out_dir;
         std::fs::create_dir_all(out).map_err(|e| ExperimentError::io(out, e))?;
         let old_manifest = out.join(MANIFEST_FILE);
+        if let Ok(m) = Manifest::read(out) {
+            self.old_records = m
+                .files
+                .into_iter()
+                .filter(|f| f.path.starts_with(&format!("{TASKS_DIR}/")))
+                .map(|f| (f.path, f.sha256))
+                .collect();
+        }
         match std::fs::remove_file(&old_manifest) {
             Ok(()) => {}
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
@@ -778,6 +829,42 @@ impl RunContext {
         self.setup.deps_dir.join(name)
     }
 
+    /// Takes a shared lock on dependency `name`'s directory (once per run; held until the run
+    /// ends), so that no other run rewrites the dependency while this one reads it. A run of the
+    /// dependency in progress elsewhere is waited for.
+    fn lock_dependency(&mut self, name: &str) -> Result<()> {
+        let dir = self.dependency_dir(name);
+        if !self.setup.plan && !self.dep_locks.contains_key(name) && dir.is_dir() {
+            let lock = super::runner::lock_dir(
+                &dir,
+                true,
+                &format!("`{name}`, read by `{}`", self.setup.experiment),
+            )?;
+            self.dep_locks.insert(name.to_string(), lock);
+        }
+        Ok(())
+    }
+
+    /// Dependency `name`'s manifest (read under the dependency's lock, as its files are).
+    /// While planning, a dependency that is not there yet stops the plan.
+    pub fn read_dependency_manifest(&mut self, name: &str) -> Result<Manifest> {
+        self.lock_dependency(name)?;
+        let dir = self.dependency_dir(name);
+        match Manifest::read(&dir) {
+            Ok(m) => Ok(m),
+            Err(_) if self.setup.plan => {
+                Err(self.stop_planning(PlanEnd::Dependency(name.to_string())))
+            }
+            Err(e) => Err(ExperimentError::MissingDependency {
+                experiment: self.setup.experiment.to_string(),
+                dependency: name.to_string(),
+                profile: self.setup.profile.to_string(),
+                path: dir.join(MANIFEST_FILE),
+                reason: e.to_string(),
+            }),
+        }
+    }
+
     /// Reads `rel` from dependency `name`, checking that the dependency is declared, completed
     /// (has a manifest) at this profile, and that the file is unmodified since.
     /// While planning, a dependency that is not there yet stops the plan (which then names the
@@ -800,6 +887,7 @@ impl RunContext {
         }
         let dir = self.dependency_dir(name);
         let path = dir.join(rel);
+        self.lock_dependency(name)?;
         let missing = |reason: String| ExperimentError::MissingDependency {
             experiment: self.setup.experiment.to_string(),
             dependency: name.to_string(),
@@ -875,32 +963,56 @@ impl RunContext {
     }
 }
 
-/// Runs or reads back one task.
+/// What [`run_one`] gives back: the task's table, whether it came from its cache, its receipt,
+/// and whether that receipt was made now for a cache without any earlier record.
+struct Ran {
+    table: Table,
+    cached: bool,
+    receipt: Receipt,
+    trusted: bool,
+}
+
+/// Reads back one task's cache, checked against its receipt (or `Some(old)`, the hash an earlier
+/// manifest recorded), or runs the task and caches its table with a receipt. `cached` is `None`
+/// when there is no cache file.
 fn run_one<D, F, E>(
     experiment: &str,
     index: usize,
     task: &Task<D>,
     path: &Path,
-    cached: bool,
+    cached: Option<Option<&str>>,
     f: &F,
-) -> Result<(Table, bool)>
+) -> Result<Ran>
 where
     F: Fn(&TaskInput<'_, D>) -> std::result::Result<Table, E>,
     E: Into<BoxError>,
 {
     let resume_dir = task_resume_dir(path);
-    if cached {
-        match Table::read_csv(path) {
-            Ok(t) => {
+    if let Some(old) = cached {
+        match reuse_cache(path, old) {
+            Ok((table, receipt, trusted)) => {
                 // Left over if the run was killed between caching the table and removing it.
                 remove_dir_if_present(&resume_dir)?;
-                return Ok((t, true));
+                return Ok(Ran {
+                    table,
+                    cached: true,
+                    receipt,
+                    trusted,
+                });
             }
-            Err(e) => eprintln!(
-                "[{experiment}] recomputing task `{}`: cache unreadable: {e}",
-                task.key
-            ),
+            Err(why) => eprintln!("[{experiment}] recomputing task `{}`: {why}", task.key),
         }
+    }
+    let failed = |source: BoxError| ExperimentError::TaskFailed {
+        key: task.key.clone(),
+        source,
+    };
+    if let Some(signal) = crate::interrupt::requested() {
+        return Err(failed(Box::new(crate::dem::error::DemError::Interrupted {
+            signal,
+            t: 0.0,
+            checkpointed: false,
+        })));
     }
     let input = TaskInput {
         index,
@@ -911,10 +1023,9 @@ where
         data: &task.data,
         resume_dir: &resume_dir,
     };
-    let failed = |source: BoxError| ExperimentError::TaskFailed {
-        key: task.key.clone(),
-        source,
-    };
+    let start = std::time::Instant::now();
+    let cpu0 = crate::interrupt::thread_cpu_time();
+    crate::interrupt::take_prior_time();
     let table = match catch_unwind(AssertUnwindSafe(|| f(&input))) {
         Ok(Ok(t)) => t,
         Ok(Err(e)) => return Err(failed(e.into())),
@@ -927,9 +1038,66 @@ where
             return Err(failed(format!("panicked: {msg}").into()));
         }
     };
+    let (prior_wall, prior_cpu) = crate::interrupt::take_prior_time();
+    let wall = start.elapsed().as_secs_f64() + prior_wall;
+    let cpu = crate::interrupt::thread_cpu_time() - cpu0 + prior_cpu;
     table.write_csv(path).map_err(|e| failed(Box::new(e)))?;
+    let (sha256, bytes) = sha256_file(path).map_err(|e| failed(Box::new(e)))?;
+    let receipt = Receipt {
+        sha256,
+        bytes,
+        wall_s: Some(wall),
+        cpu_s: Some(cpu),
+    };
+    write_receipt(path, &receipt).map_err(|e| failed(Box::new(e)))?;
     remove_dir_if_present(&resume_dir).map_err(|e| failed(Box::new(e)))?;
-    Ok((table, false))
+    Ok(Ran {
+        table,
+        cached: false,
+        receipt,
+        trusted: false,
+    })
+}
+
+/// The table of the cache at `path` if its bytes have the hash its receipt records (else `old`,
+/// an earlier manifest's record; with neither, the cache is trusted and given a receipt: the
+/// third value is then true). Otherwise why not, naming the file and both hashes.
+fn reuse_cache(
+    path: &Path,
+    old: Option<&str>,
+) -> std::result::Result<(Table, Receipt, bool), String> {
+    let bytes =
+        std::fs::read(path).map_err(|e| format!("cache {} unreadable: {e}", path.display()))?;
+    let found = sha256_hex(&bytes);
+    let receipt = read_receipt(path);
+    let expected = receipt
+        .as_ref()
+        .map(|r| (r.sha256.clone(), "its receipt"))
+        .or_else(|| old.map(|h| (h.to_string(), "the previous manifest")));
+    if let Some((want, from)) = &expected {
+        if *want != found {
+            return Err(format!(
+                "cache {} has sha256 {found}, where {from} records {want} (edited or damaged \
+                 since it was written)",
+                path.display()
+            ));
+        }
+    }
+    let table =
+        Table::from_csv_bytes(&bytes, path).map_err(|e| format!("cache unreadable: {e}"))?;
+    match receipt {
+        Some(r) => Ok((table, r, false)),
+        None => {
+            let r = Receipt {
+                sha256: found,
+                bytes: bytes.len() as u64,
+                wall_s: None,
+                cpu_s: None,
+            };
+            write_receipt(path, &r).map_err(|e| e.to_string())?;
+            Ok((table, r, expected.is_none()))
+        }
+    }
 }
 
 /// Removes `dir` and what it holds, if it exists.
@@ -953,9 +1121,10 @@ pub fn clear_task_caches(out_dir: &Path) -> Result<usize> {
         let p = entry.path();
         let cache =
             p.extension().is_some_and(|x| x == "csv") || p.to_string_lossy().ends_with(".csv.gz");
-        if p.is_file() && cache {
+        let receipt = is_receipt_name(&entry.file_name().to_string_lossy());
+        if p.is_file() && (cache || receipt) {
             std::fs::remove_file(&p).map_err(|e| ExperimentError::io(&p, e))?;
-            removed += 1;
+            removed += usize::from(cache);
         } else if p.is_dir() && p.extension().is_some_and(|x| x == RESUME_EXTENSION) {
             remove_dir_if_present(&p)?;
         }

@@ -157,6 +157,20 @@ pub enum ExperimentError {
         remaining: usize,
     },
 
+    /// A stop was requested (SIGTERM, SIGINT; see [`crate::interrupt`]): no task was started
+    /// after it, the tasks in flight wrote their checkpoints where they keep one, and every
+    /// finished task is cached, so the same command resumes.
+    #[error(
+        "`{experiment}` stopped by signal {signal}: finished tasks are cached and the tasks in \
+         flight checkpointed where they keep checkpoints; run the same command to resume"
+    )]
+    Interrupted {
+        /// The experiment.
+        experiment: String,
+        /// The signal's number (15 SIGTERM, 2 SIGINT).
+        signal: i32,
+    },
+
     /// A rule of the framework was broken by the caller (e.g. duplicate task keys).
     #[error("{0}")]
     Usage(String),
@@ -180,7 +194,8 @@ impl ExperimentError {
     }
 
     /// The process exit code the CLI uses for this error: 2 for bad config or usage, 3 for a
-    /// failed verification, 4 for a missing dependency, 1 otherwise. A finished shard is 0.
+    /// failed verification, 4 for a missing dependency, 128 + the signal for a stop request, 1
+    /// otherwise. A finished shard is 0.
     pub fn exit_code(&self) -> u8 {
         match self {
             ExperimentError::Config { .. }
@@ -190,6 +205,7 @@ impl ExperimentError {
             ExperimentError::Verify { .. } => 3,
             ExperimentError::MissingDependency { .. } => 4,
             ExperimentError::ShardDone { .. } => 0,
+            ExperimentError::Interrupted { signal, .. } => (128 + signal).clamp(1, 255) as u8,
             _ => 1,
         }
     }

@@ -15,9 +15,10 @@ use std::process::Command;
 
 use serde::{Deserialize, Serialize};
 
-use super::atomic::{is_temp_file_name, sha256_file, sha256_hex, write_atomic};
+use super::atomic::{is_temp_file_name, sha256_file, sha256_hex, write_json};
 use super::error::{ExperimentError, Result};
 use super::profile::Profile;
+use super::receipt::ComputeTime;
 
 /// The manifest's file name in an experiment directory.
 pub const MANIFEST_FILE: &str = "manifest.json";
@@ -95,6 +96,10 @@ pub struct Manifest {
     pub tasks_computed: usize,
     /// Wall-clock duration of the run in seconds.
     pub wall_time_s: f64,
+    /// The compute time of every task of the run over all its sittings, cached tasks included
+    /// (from their receipts, [`super::receipt`]); absent in manifests older than receipts.
+    #[serde(default)]
+    pub compute: Option<ComputeTime>,
     /// Threads of the pool the tasks ran on.
     pub threads: usize,
     /// Start of the run, seconds since the Unix epoch (UTC).
@@ -127,13 +132,7 @@ impl Manifest {
     /// Writes `<dir>/manifest.json` (pretty JSON) atomically.
     pub fn write(&self, dir: &Path) -> Result<()> {
         let path = dir.join(MANIFEST_FILE);
-        let mut text = serde_json::to_string_pretty(self).map_err(|e| ExperimentError::Serde {
-            action: "serialise",
-            what: path.display().to_string(),
-            message: e.to_string(),
-        })?;
-        text.push('\n');
-        write_atomic(&path, text.as_bytes())
+        write_json(&path, self)
     }
 
     /// Reads `<dir>/manifest.json`.
@@ -189,7 +188,10 @@ pub fn list_files(dir: &Path) -> Result<Vec<String>> {
             };
             if ft.is_dir() {
                 walk(&entry.path(), &rel, out)?;
-            } else if !is_temp_file_name(&name) && rel != MANIFEST_FILE {
+            } else if !is_temp_file_name(&name)
+                && !super::receipt::is_receipt_name(&name)
+                && rel != MANIFEST_FILE
+            {
                 out.push(rel);
             }
         }
@@ -389,6 +391,7 @@ mod tests {
             tasks_cached: 0,
             tasks_computed: 1,
             wall_time_s: 1.5,
+            compute: None,
             threads: 2,
             started_utc: Some(1),
         }

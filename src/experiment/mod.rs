@@ -81,6 +81,7 @@ pub mod golden;
 pub mod manifest;
 pub mod plot;
 pub mod profile;
+pub mod receipt;
 pub mod report;
 pub mod result;
 pub mod runner;

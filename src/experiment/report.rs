@@ -205,6 +205,29 @@ fn duration_text(s: f64) -> String {
     }
 }
 
+/// The tasks' own compute time over all their sittings (cached tasks included), from the
+/// manifest's `compute`; empty for a manifest older than receipts or a run without tasks.
+fn compute_text(m: &Manifest) -> String {
+    match &m.compute {
+        Some(c) if m.tasks_total > 0 => {
+            let known = m.tasks_total.saturating_sub(c.unknown_tasks);
+            let mut t = format!(
+                "the tasks took {} CPU ({} wall) over all sittings",
+                duration_text(c.cpu_s),
+                duration_text(c.wall_s)
+            );
+            if c.unknown_tasks > 0 {
+                t.push_str(&format!(
+                    " ({known} of {} tasks; the other {} were cached before times were kept)",
+                    m.tasks_total, c.unknown_tasks
+                ));
+            }
+            t
+        }
+        _ => String::new(),
+    }
+}
+
 fn commit_text(m: &Manifest) -> String {
     match (&m.git_commit, m.git_dirty) {
         (Some(c), Some(true)) => format!("{} (with uncommitted changes)", &c[..c.len().min(12)]),
@@ -584,8 +607,8 @@ fn html_section(h: &mut String, exp: &dyn Experiment, d: &Done, profile: Profile
     let (verified, vtext) = verify_text(&d.verify);
     let _ = writeln!(
         h,
-        "<p class=\"meta\">Run in {} on {} thread(s){} &middot; commit {} &middot; {} tasks ({} \
-         reused from cache) &middot; <span class=\"badge {}\">{}</span></p>",
+        "<p class=\"meta\">Last run {} on {} thread(s){} &middot; commit {} &middot; {} tasks ({} \
+         reused from cache{}) &middot; <span class=\"badge {}\">{}</span></p>",
         duration_text(m.wall_time_s),
         m.threads,
         m.started_utc
@@ -594,6 +617,10 @@ fn html_section(h: &mut String, exp: &dyn Experiment, d: &Done, profile: Profile
         esc(&commit_text(m)),
         m.tasks_total,
         m.tasks_cached,
+        match compute_text(m) {
+            t if t.is_empty() => t,
+            t => format!("; {}", esc(&t)),
+        },
         if verified { "ok" } else { "bad" },
         esc(&vtext)
     );
@@ -841,7 +868,7 @@ fn render_markdown(entries: &[Entry], profile: Profile) -> String {
                 let (_, vtext) = verify_text(&d.verify);
                 let _ = writeln!(
                     md,
-                    "Run in {} on {} thread(s){}; commit {}; {} tasks ({} from cache); {}. \
+                    "Last run {} on {} thread(s){}; commit {}; {} tasks ({} from cache{}); {}. \
                      Regenerate: `{}`.\n",
                     duration_text(m.wall_time_s),
                     m.threads,
@@ -851,6 +878,10 @@ fn render_markdown(entries: &[Entry], profile: Profile) -> String {
                     commit_text(m),
                     m.tasks_total,
                     m.tasks_cached,
+                    match compute_text(m) {
+                        t if t.is_empty() => t,
+                        t => format!("; {t}"),
+                    },
                     vtext,
                     command_for(e.exp, profile)
                 );

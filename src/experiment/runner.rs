@@ -184,7 +184,15 @@ pub fn run_experiment_with(exp: &dyn Experiment, opts: &RunOptions) -> Result<Ma
     let config_profile_text = config.profile_text.clone();
     let config_sha256 = config.profile_sha256.clone();
     let config_file_sha256 = config.file_sha256.clone();
-    pool.install(|| exp.run(&mut ctx))?;
+    let _lock = lock_output_dir(name, out, opts.shard.is_some())?;
+    let outcome = pool.install(|| exp.run(&mut ctx));
+    if let (Err(_), Some(signal)) = (&outcome, crate::interrupt::requested()) {
+        return Err(ExperimentError::Interrupted {
+            experiment: name.to_string(),
+            signal,
+        });
+    }
+    outcome?;
     ctx.prepare_output()?;
 
     let written: Vec<&str> = ctx.written_files().collect();
@@ -222,11 +230,47 @@ pub fn run_experiment_with(exp: &dyn Experiment, opts: &RunOptions) -> Result<Ma
         tasks_cached: ctx.tasks_cached,
         tasks_computed: ctx.tasks_computed,
         wall_time_s: start.elapsed().as_secs_f64(),
+        compute: Some(ctx.compute),
         threads: pool.current_num_threads(),
         started_utc,
     };
     manifest.write(out)?;
     Ok(manifest)
+}
+
+/// Locks the output directory `out` of experiment `name` for this run (created if missing):
+/// exclusively, or shared for a shard (shards of one experiment share a directory and run
+/// together). The lock is advisory (`flock`), held until the returned file is dropped, and
+/// released by the kernel if the process dies. A run that finds the directory locked says so and
+/// waits; it then reuses the task caches the other run wrote.
+pub(crate) fn lock_output_dir(name: &str, out: &Path, shared: bool) -> Result<std::fs::File> {
+    std::fs::create_dir_all(out).map_err(|e| ExperimentError::io(out, e))?;
+    lock_dir(out, shared, &format!("`{name}`"))
+}
+
+/// Locks directory `dir` (see [`lock_output_dir`]); `what` names it in the waiting message.
+pub(crate) fn lock_dir(dir: &Path, shared: bool, what: &str) -> Result<std::fs::File> {
+    let f = std::fs::File::open(dir).map_err(|e| ExperimentError::io(dir, e))?;
+    let got = if shared {
+        f.try_lock_shared()
+    } else {
+        f.try_lock()
+    };
+    match got {
+        Ok(()) => Ok(f),
+        Err(std::fs::TryLockError::WouldBlock) => {
+            eprintln!(
+                "[{what}] waiting: another sandpile run is using {}",
+                dir.display()
+            );
+            let r = if shared { f.lock_shared() } else { f.lock() };
+            r.map_err(|e| ExperimentError::io(dir, e))?;
+            eprintln!("[{what}] {} is free; going on", dir.display());
+            Ok(f)
+        }
+        // No locks on this file system: run unlocked, as before locks were taken.
+        Err(std::fs::TryLockError::Error(_)) => Ok(f),
+    }
 }
 
 /// A config path for the manifest: relative to the crate directory when inside it.

@@ -559,7 +559,12 @@ pub fn merge(exp: &dyn Experiment, opts: &RunOptions, from: &[PathBuf]) -> Resul
     }
     let copied = copies.len();
     for (file, src) in copies {
-        super::atomic::write_atomic(&out.join(TASKS_DIR).join(file), &read(&src)?)?;
+        let dest = out.join(TASKS_DIR).join(file);
+        super::atomic::write_atomic(&dest, &read(&src)?)?;
+        // The receipt travels with its cache (the run below checks the cache against it).
+        if let Some(r) = super::receipt::read_receipt(&src) {
+            super::receipt::write_receipt(&dest, &r)?;
+        }
     }
     let mut run_opts = opts.clone();
     run_opts.shard = None;

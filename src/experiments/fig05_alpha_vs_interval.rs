@@ -129,6 +129,8 @@ impl Experiment for Fig05 {
     fn run(&self, ctx: &mut RunContext) -> Result<(), ExperimentError> {
         let p: Params = ctx.params()?;
         let paper: PaperValues = ctx.paper_values_as()?;
+        // Fig. 4's manifest, read under its lock like every dependency file.
+        let manifest = ctx.read_dependency_manifest(FIG04)?;
         let bad = |field: &str, message: String| config_error(ctx, field, message);
         crate::analysis::FitWindow::new(p.fit[0], p.fit[1])
             .map_err(|e| bad("fit", e.to_string()))?;
@@ -149,14 +151,6 @@ impl Experiment for Fig05 {
         }
 
         // Fig. 4's point, from its own record of the config it ran with.
-        let dir = ctx.dependency_dir(FIG04);
-        let manifest = Manifest::read(&dir).map_err(|e| ExperimentError::MissingDependency {
-            experiment: ctx.name().to_string(),
-            dependency: FIG04.to_string(),
-            profile: ctx.profile().to_string(),
-            path: dir.join("manifest.json"),
-            reason: e.to_string(),
-        })?;
         let f4 = fig04_params(&manifest, ctx.profile().as_str())?;
         if f4.release_height != p.release_height {
             return Err(bad(
