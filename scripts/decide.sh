@@ -7,7 +7,8 @@
 #   DECIDE_COMMIT=0 scripts/decide.sh # do not commit (e.g. on a cluster copy)
 #
 # Each experiment runs as `sandpile run NAME --profile decide` under `nice -n 19`, so building and
-# testing keep the cores. A finished task is cached in reports/decide/NAME/tasks/*.csv.gz and a
+# testing keep the cores; every 300 s (SANDPILE_PROGRESS_EVERY) it logs each running task's
+# simulated time, rate and ETA. A finished task is cached in reports/decide/NAME/tasks/*.csv.gz and a
 # running one checkpoints there (tasks/*.resume/) every 1/256 of its simulated time (at least 100
 # time units). Every DECIDE_COMMIT_EVERY seconds (default 600) the finished tasks are committed,
 # and when an experiment ends, all of it; before a sitting ends, `scripts/decide.sh checkpoint`
@@ -25,7 +26,7 @@
 # without stopping anything.)
 set -u
 cd "$(dirname "$0")/.."
-QUEUE=${DECIDE_QUEUE:-"fig4 fig5 sleep-effect lifetime fig13 fig14"}
+QUEUE=${DECIDE_QUEUE:-"fig4 fig5 sleep-effect lifetime fig13 fig14 fig10 modes"}
 EVERY=${DECIDE_COMMIT_EVERY:-600}
 COMMIT=${DECIDE_COMMIT:-1}
 BIN=${SANDPILE_BIN:-target/release/sandpile}
@@ -81,7 +82,7 @@ trap on_stop TERM INT
 for name in $QUEUE; do
   start=$(date +%s)
   echo "$(date -u +%FT%TZ) $name: start"
-  nice -n 19 "$BIN" run "$name" --profile decide --no-progress &
+  SANDPILE_PROGRESS_EVERY=${SANDPILE_PROGRESS_EVERY:-300} nice -n 19 "$BIN" run "$name" --profile decide &
   child=$!
   while kill -0 "$child" 2>/dev/null; do
     for _ in $(seq "$EVERY"); do kill -0 "$child" 2>/dev/null || break; sleep 1; done

@@ -15,6 +15,7 @@
 //! - [`simulate`]: a free scene from a config: prepared (cached) pile, warm-up, sampled series.
 //! - [`interrupt`]: stop requests (SIGTERM, SIGINT) that the simulation loop turns into a
 //!   checkpoint, and the per-task clock that counts a resumed task's earlier sittings.
+//! - [`progress`]: the running tasks' simulated time, rate and ETA, printed every few seconds.
 //!
 //! Units are the paper's: length d (the largest grain diameter), time sqrt(d/g), mass m (a grain
 //! of diameter d); energies in m g d.
@@ -30,4 +31,5 @@ pub mod experiment;
 pub mod experiments;
 pub mod interrupt;
 pub mod observe;
+pub mod progress;
 pub mod simulate;

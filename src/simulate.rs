@@ -238,6 +238,7 @@ fn grow_pile<D: TableDim>(scene: &mut Scene<D>, grow: f64, sample_dt: f64) -> Re
         };
         scene.run(span, sample_dt, |_| {})?;
         done += piece;
+        crate::progress::report("growing its steady pile", done as f64 * dt, grow);
         if let (Some(signal), true) = (interrupt::requested(), done < total) {
             return Err(DemError::Interrupted {
                 signal,
@@ -338,6 +339,16 @@ pub enum Phase {
     Warmup,
     /// The sampled part.
     Sampling,
+}
+
+impl Phase {
+    /// The phase in words, for progress lines.
+    pub fn label(self) -> &'static str {
+        match self {
+            Phase::Warmup => "warm-up",
+            Phase::Sampling => "sampling",
+        }
+    }
 }
 
 /// A file of samples written with a checkpoint.
@@ -740,6 +751,16 @@ pub fn run_from<D: Observed>(
                 }
                 left -= piece;
                 progress.done += piece;
+                let before = if phase == Phase::Sampling {
+                    cfg.warmup.max(0.0)
+                } else {
+                    0.0
+                };
+                crate::progress::report(
+                    phase.label(),
+                    before + progress.done as f64 * dt,
+                    cfg.warmup.max(0.0) + cfg.duration,
+                );
                 let finished = phase == Phase::Sampling && progress.done == total;
                 if let (Some(signal), false) = (interrupt::requested(), finished) {
                     let checkpointed = ck_dir.is_some() && every.is_some();

@@ -7,7 +7,8 @@
 //! - SIGTERM mid-task checkpoints and exits 143 within seconds; the same command resumes with the
 //!   bits of an uninterrupted run;
 //! - a full file system fails the run with exit 1 naming the path, leaves the outputs written
-//!   before intact, and the same command resumes once there is room.
+//!   before intact, and the same command resumes once there is room;
+//! - and, for a batch job's log, progress lines with an ETA (issue 35).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -345,5 +346,44 @@ fn a_full_disk_fails_cleanly_and_the_run_resumes_when_there_is_room() {
     for n in ["fig04_spectra", name] {
         assert_eq!(fingerprint(&copy, n), fingerprint(&lone, n), "{n}");
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A batch run (stderr to a pipe, not a terminal) prints a progress line per running task every
+/// few seconds, with its simulated time done of the total, its rate and an ETA; `--quiet` none.
+#[test]
+fn a_batch_run_logs_progress_lines_with_an_eta() {
+    let dir = temp_dir("progress");
+    let state = dir.join("state");
+    let exps = long_fig04(&dir);
+    let name = "fig04_spectra";
+    let mut c = Command::new(env!("CARGO_BIN_EXE_sandpile"));
+    c.args(["run", name, "--profile", "ci"])
+        .arg("--out")
+        .arg(dir.join("a"))
+        .env("SANDPILE_STATE_DIR", &state)
+        .env("SANDPILE_EXPERIMENTS_DIR", &exps)
+        .env("SANDPILE_PROGRESS_EVERY", "0.5");
+    let err = ok(&c.output().unwrap());
+    let lines: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("[fig04_spectra] ") && l.contains(" tasks done; "))
+        .collect();
+    assert!(lines.len() >= 2, "{err}");
+    let sampling = lines
+        .iter()
+        .find(|l| l.contains("central/rep=") && l.contains(" sampling ") && l.contains("/1044 ("))
+        .unwrap_or_else(|| panic!("no sampling line: {err}"));
+    assert!(sampling.contains(" per s, ETA "), "{sampling}");
+
+    let mut q = Command::new(env!("CARGO_BIN_EXE_sandpile"));
+    q.args(["run", name, "--profile", "ci", "--quiet", "--fresh"])
+        .arg("--out")
+        .arg(dir.join("b"))
+        .env("SANDPILE_STATE_DIR", &state)
+        .env("SANDPILE_EXPERIMENTS_DIR", &exps)
+        .env("SANDPILE_PROGRESS_EVERY", "0.5");
+    let err = ok(&q.output().unwrap());
+    assert!(!err.contains("tasks done;"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -106,8 +106,9 @@ pub struct RunArgs {
     /// Compute only shard I of N of every task list, then stop (resume later without it).
     #[arg(long, value_name = "I/N")]
     pub shard: Option<Shard>,
-    /// Never show a progress bar.
-    #[arg(long)]
+    /// Print no progress (by default: a bar on a terminal, else a line per running task every
+    /// $SANDPILE_PROGRESS_EVERY seconds, default 10, with its simulated time, rate and ETA).
+    #[arg(long, visible_alias = "quiet")]
     pub no_progress: bool,
     /// Where the outputs of the experiments it reads are. Default: the parent of the output
     /// directory (`sandpile plan` passes it to shards, whose directories are elsewhere).

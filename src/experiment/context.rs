@@ -533,17 +533,31 @@ impl RunContext {
             .collect();
         let n_selected = selected.iter().filter(|&&s| s).count();
 
-        let bar = if self.setup.progress && std::io::stderr().is_terminal() {
+        let terminal = std::io::stderr().is_terminal();
+        let bar = if self.setup.progress && terminal {
             indicatif::ProgressBar::new(n_selected as u64)
         } else {
             indicatif::ProgressBar::hidden()
         };
         if let Ok(style) = indicatif::ProgressStyle::with_template(
-            "{prefix} [{bar:30}] {pos}/{len} tasks, {elapsed} elapsed, eta {eta}",
+            "{prefix} [{bar:30}] {pos}/{len} tasks, {elapsed} elapsed; {msg}",
         ) {
             bar.set_style(style.progress_chars("=> "));
         }
         bar.set_prefix(experiment);
+        // The running tasks' simulated time, rate and ETA: the bar's message on a terminal,
+        // plain lines every few seconds otherwise (a batch job's log).
+        let finished = Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let _reporter = self.setup.progress.then(|| {
+            let count = Arc::clone(&finished);
+            let total = n_selected as u64;
+            crate::progress::Reporter::start(
+                experiment,
+                crate::progress::interval(),
+                terminal.then(|| bar.clone()),
+                move || (count.load(std::sync::atomic::Ordering::Relaxed), total),
+            )
+        });
 
         let pool = Arc::clone(&self.setup.pool);
         let old_records = std::mem::take(&mut self.old_records);
@@ -572,6 +586,7 @@ impl RunContext {
                             &f,
                         );
                         bar.inc(1);
+                        finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                         Some(r)
                     })
                     .collect()
@@ -1023,6 +1038,7 @@ where
         data: &task.data,
         resume_dir: &resume_dir,
     };
+    let _slot = crate::progress::begin(&task.key);
     let start = std::time::Instant::now();
     let cpu0 = crate::interrupt::thread_cpu_time();
     crate::interrupt::take_prior_time();

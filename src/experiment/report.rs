@@ -68,7 +68,17 @@ enum Status {
     NotRun,
     Incomplete,
     Done(Box<Done>),
+    /// In the decide report: no complete decide run (`in_progress` if one was started), so the
+    /// claims come from the quick run, marked as such.
+    FromQuick {
+        done: Box<Done>,
+        in_progress: bool,
+        has_decide: bool,
+    },
 }
+
+/// The mark a claim taken from the quick run carries in the decide report.
+const FROM_QUICK: &str = " [quick run]";
 
 struct Done {
     manifest: Manifest,
@@ -80,6 +90,19 @@ struct Done {
 struct Entry {
     exp: &'static dyn Experiment,
     status: Status,
+}
+
+/// Why a decide-report section shows the quick run's claims.
+fn from_quick_text(exp: &dyn Experiment, in_progress: bool, has_decide: bool) -> String {
+    let resume = command_for(exp, Profile::Decide);
+    match (in_progress, has_decide) {
+        (true, _) => format!("Its decide run is in progress (`{resume}` resumes it)."),
+        (false, true) => format!("Its decide run is queued, not started (`{resume}`)."),
+        (false, false) => "It has no `[decide]` profile: quick decides what it can, and the \
+                           rest costs more than this machine's budget or needs an error \
+                           estimate first (its costs to decide are in the summary)."
+            .to_string(),
+    }
 }
 
 fn command_for(exp: &dyn Experiment, profile: Profile) -> String {
@@ -136,7 +159,38 @@ pub fn build_report(
 ) -> Result<ReportPaths> {
     let entries: Vec<Entry> = registry
         .iter()
-        .map(|e| collect(reports_root, profile, e))
+        .map(|e| {
+            let entry = collect(reports_root, profile, e);
+            if profile != Profile::Decide || matches!(entry.status, Status::Done(_)) {
+                return entry;
+            }
+            // The decide report answers for every claim: one without a decide run yet keeps
+            // the quick run's verdict and cost to decide, marked.
+            let in_progress = matches!(entry.status, Status::Incomplete);
+            let has_decide = super::profile::has_profile(
+                &super::profile::experiments_dir(),
+                e.name(),
+                Profile::Decide,
+            );
+            match collect(reports_root, Profile::Quick, e).status {
+                Status::Done(mut done) => {
+                    if let Ok(Some(r)) = &mut done.result {
+                        for c in &mut r.comparisons {
+                            c.quantity.push_str(FROM_QUICK);
+                        }
+                    }
+                    Entry {
+                        exp: e,
+                        status: Status::FromQuick {
+                            done,
+                            in_progress,
+                            has_decide,
+                        },
+                    }
+                }
+                _ => entry,
+            }
+        })
         .collect();
     let dir = reports_root.join(profile.as_str());
     std::fs::create_dir_all(&dir).map_err(|e| ExperimentError::io(&dir, e))?;
@@ -279,7 +333,7 @@ type Row<'a> = (&'static dyn Experiment, &'a Comparison);
 fn all_comparisons(entries: &[Entry]) -> Vec<Row<'_>> {
     let mut out = Vec::new();
     for e in entries {
-        if let Status::Done(d) = &e.status {
+        if let Status::Done(d) | Status::FromQuick { done: d, .. } = &e.status {
             if let Ok(Some(r)) = &d.result {
                 for c in &r.comparisons {
                     out.push((e.exp, c));
@@ -559,6 +613,10 @@ fn render_html(entries: &[Entry], profile: Profile) -> String {
             Status::Done(_) => "",
             Status::Incomplete => " (incomplete)",
             Status::NotRun => " (not run)",
+            Status::FromQuick {
+                in_progress: true, ..
+            } => " (running; quick's claims meanwhile)",
+            Status::FromQuick { .. } => " (no decide run; quick's claims)",
         };
         let _ = writeln!(
             h,
@@ -594,6 +652,20 @@ fn render_html(entries: &[Entry], profile: Profile) -> String {
                 );
             }
             Status::Done(d) => html_section(&mut h, e.exp, d, profile),
+            Status::FromQuick {
+                in_progress,
+                has_decide,
+                ..
+            } => {
+                let _ = writeln!(
+                    h,
+                    "<p class=\"notrun\">{} Its claims in the summary are the quick run's, marked \
+                     <i>{}</i>: see <a href=\"../quick/index.html#exp-{}\">the quick report</a>.</p>",
+                    esc(&from_quick_text(e.exp, *in_progress, *has_decide)),
+                    esc(FROM_QUICK.trim()),
+                    esc(name)
+                );
+            }
         }
         let _ = writeln!(h, "</section>");
     }
@@ -861,6 +933,19 @@ fn render_markdown(entries: &[Entry], profile: Profile) -> String {
                     md,
                     "Started but not completed; resume with `{}`.",
                     command_for(e.exp, profile)
+                );
+            }
+            Status::FromQuick {
+                in_progress,
+                has_decide,
+                ..
+            } => {
+                let _ = writeln!(
+                    md,
+                    "{} Its claims in the summary are the quick run's, marked *{}*: see [the \
+                     quick report](../quick/index.md#{name}).",
+                    from_quick_text(e.exp, *in_progress, *has_decide),
+                    FROM_QUICK.trim()
                 );
             }
             Status::Done(d) => {
