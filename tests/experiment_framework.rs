@@ -730,6 +730,35 @@ fn report_collects_comparisons_plots_and_not_run_experiments() {
     fs::remove_dir_all(&root).unwrap();
 }
 
+/// The decide report answers for every claim: an experiment without a decide run shows its
+/// quick run's claims, marked "[quick run]", and its section says so.
+#[test]
+fn decide_report_falls_back_to_the_quick_run() {
+    let (root, exps) = setup("report-decide");
+    let walk: &'static DemoWalk = DemoWalk::new("demo_walk").leak();
+    let reg = Registry::new(vec![walk, &DemoSummary]).unwrap();
+    let mut o = RunOptions::new(
+        Profile::Quick,
+        root.join("reports").join("quick").join("demo_walk"),
+    );
+    o.threads = Some(2);
+    o.experiments_dir = Some(exps.clone());
+    o.progress = false;
+    run_experiment_with(walk, &o).unwrap();
+    let reports = root.join("reports");
+    let paths = build_report(&reports, Profile::Decide, &reg).unwrap();
+    let md = fs::read_to_string(&paths.markdown).unwrap();
+    assert!(md.contains("| msd ratio [quick run] |"), "{md}");
+    assert!(md.contains("claims of the paper: **"), "{md}");
+    assert!(
+        md.contains("Its claims in the summary are the quick run's")
+            && md.contains("../quick/index.md#demo_walk"),
+        "{md}"
+    );
+    assert!(md.contains("Not run yet at this profile: `make summary PROFILE=decide`"));
+    fs::remove_dir_all(&root).unwrap();
+}
+
 #[test]
 fn golden_summary_matches_snapshot() {
     let (root, exps) = setup("golden");
