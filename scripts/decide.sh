@@ -56,6 +56,12 @@ if [ "${1:-}" = checkpoint ]; then
 fi
 if [ "${1:-}" = stop ]; then
   pid=$(cat "$PIDFILE" 2>/dev/null) || { echo "decide.sh: no campaign running ($PIDFILE)" >&2; exit 1; }
+  # A stale pid file (the campaign died) must not signal whatever process has that pid now.
+  if ! tr '\0' ' ' < "/proc/$pid/cmdline" 2>/dev/null | grep -q decide.sh; then
+    echo "decide.sh: process $pid is not a campaign; removing the stale $PIDFILE" >&2
+    rm -f "$PIDFILE"
+    exit 1
+  fi
   kill -CONT -- "-$pid" 2>/dev/null # in case it was paused
   kill -TERM "$pid" || exit 1
   while kill -0 "$pid" 2>/dev/null; do sleep 1; done
@@ -65,19 +71,25 @@ fi
 
 mkdir -p reports/decide
 echo $$ > "$PIDFILE"
+trap 'rm -f "$PIDFILE"' EXIT
 child=
+name=
+# SIGTERM (`decide.sh stop`, a scheduler) is passed on to the running experiment; SIGINT (Ctrl-C)
+# already reached it with the terminal's process group, and a second signal would make it exit
+# before its checkpoint, so it is only waited for.
 on_stop() {
-  echo "$(date -u +%FT%TZ) stop requested"
+  echo "$(date -u +%FT%TZ) stop requested ($1)"
   if [ -n "$child" ]; then
-    kill -TERM "$child" 2>/dev/null
-    wait "$child"
-    echo "$(date -u +%FT%TZ) $name: rc=$? (stopped)"
+    [ "$1" = TERM ] && kill -TERM "$child" 2>/dev/null
+    # `wait` returns early when a trapped signal arrives; loop until the child has gone.
+    while kill -0 "$child" 2>/dev/null; do wait "$child"; done
+    echo "$(date -u +%FT%TZ) ${name:-?}: stopped"
   fi
-  commit "checkpoints at a stop ($name)" reports/decide
-  rm -f "$PIDFILE"
+  commit "checkpoints at a stop (${name:-no experiment})" reports/decide
   exit 143
 }
-trap on_stop TERM INT
+trap 'on_stop TERM' TERM
+trap 'on_stop INT' INT
 
 for name in $QUEUE; do
   start=$(date +%s)
@@ -96,4 +108,3 @@ for name in $QUEUE; do
   [ "$rc" = 0 ] || { echo "decide.sh: $name failed; fix it and run again to resume" >&2; exit "$rc"; }
 done
 "$BIN" report --profile decide && commit "report" reports/decide
-rm -f "$PIDFILE"

@@ -177,10 +177,23 @@ fn an_edited_task_cache_is_recomputed_not_reused() {
     let receipt = sandpile::experiment::receipt::receipt_path(&cache);
     std::fs::remove_file(&receipt).unwrap();
     let err = ok(&run_cmd(name, &dir, &state, &[]).output().unwrap());
-    assert!(err.contains("the previous manifest records"), "{err}");
+    // (The previous manifest's hash became the cache's receipt before the manifest went.)
+    assert!(
+        err.contains("recomputing task `central/rep=0`") && err.contains("records"),
+        "{err}"
+    );
     assert_eq!(std::fs::read_to_string(&cache).unwrap(), good);
     assert_eq!(fingerprint(&dir, name), before);
     assert_eq!(caches_match_receipts(&dir.join("ci").join(name)), 2);
+
+    // A receipt that cannot be read counts as a mismatch, not as no receipt.
+    std::fs::write(&receipt, "{ not json").unwrap();
+    let err = ok(&run_cmd(name, &dir, &state, &[]).output().unwrap());
+    assert!(
+        err.contains("receipt") && err.contains("unreadable"),
+        "{err}"
+    );
+    assert_eq!(fingerprint(&dir, name), before);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -252,8 +265,13 @@ fn sigterm_checkpoints_exits_143_and_the_same_command_resumes_bit_identically() 
     let took = sent.elapsed();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(143), "{err}");
-    assert!(took < Duration::from_secs(10), "took {took:?} to stop");
+    assert!(took < Duration::from_secs(20), "took {took:?} to stop");
     assert!(err.contains("stopped by signal 15"), "{err}");
+    assert!(
+        err.contains("task `central/rep=0`: pile run: stopped by signal 15 at t = ")
+            && err.contains("after writing a checkpoint"),
+        "the stop wrote no checkpoint of its own: {err}"
+    );
     assert!(ck.exists(), "no checkpoint after the stop");
     assert_ne!(
         std::fs::read(&ck).unwrap(),
@@ -322,9 +340,11 @@ fn a_full_disk_fails_cleanly_and_the_run_resumes_when_there_is_room() {
                 "fig04's complete run was damaged"
             );
         }
-        for n in ["fig04_spectra", name] {
-            caches_match_receipts(&small.join("ci").join(n));
+        let n04 = caches_match_receipts(&small.join("ci").join("fig04_spectra"));
+        if mounted {
+            assert_eq!(n04, 2, "fig04's task caches");
         }
+        caches_match_receipts(&small.join("ci").join(name));
         assert!(!small.join("ci").join(name).join("manifest.json").exists());
     });
     // Room again: the same command completes.

@@ -249,7 +249,7 @@ pub fn run(args: &RunArgs, registry: &Registry) -> Result<Vec<Manifest>> {
         if !is_target && dir.is_dir() {
             // Looked at under a shared lock: a run of the dependency elsewhere is waited for,
             // and its outputs are then reused if they are up to date.
-            let _reading = super::runner::lock_dir(&dir, true, &format!("`{}`", e.name()))?;
+            let _reading = super::lock::lock_dir(&dir, true, &format!("`{}`", e.name()))?;
             if is_up_to_date(&dir, e.name(), args.profile) {
                 continue;
             }
@@ -258,6 +258,7 @@ pub fn run(args: &RunArgs, registry: &Registry) -> Result<Vec<Manifest>> {
         opts.threads = args.threads;
         opts.fresh = args.fresh && is_target;
         opts.shard = args.shard;
+        opts.reuse_if_current = !is_target;
         opts.progress = !args.no_progress;
         opts.deps_dir = Some(args.deps_dir.clone().unwrap_or_else(|| parent.clone()));
         if args.profile == Profile::Paper && args.shard.is_none() {

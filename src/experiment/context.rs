@@ -60,7 +60,9 @@ use super::cost::TaskSize;
 use super::error::{BoxError, ExperimentError, Result};
 use super::manifest::{DependencyRecord, Manifest, SeedRecord, MANIFEST_FILE};
 use super::profile::{ExperimentConfig, Profile};
-use super::receipt::{is_receipt_name, read_receipt, write_receipt, ComputeTime, Receipt};
+use super::receipt::{
+    is_receipt_name, receipt_of, receipt_path, write_receipt, ComputeTime, Receipt,
+};
 use super::result::{ResultDoc, RESULT_FILE};
 use super::seed::derive_seed;
 use super::shard::{PlanEnd, PlannedTask};
@@ -302,7 +304,7 @@ pub struct RunContext {
     /// removed): the expected hashes of caches older than receipts.
     old_records: HashMap<String, String>,
     /// Shared locks held on the dependencies' directories while this run reads them.
-    dep_locks: HashMap<String, std::fs::File>,
+    dep_locks: HashMap<String, super::lock::DirLock>,
 }
 
 impl RunContext {
@@ -510,14 +512,22 @@ impl RunContext {
                 let gz = tasks_dir.join(nm);
                 let plain = gz.with_extension("");
                 if !gz.is_file() && plain.is_file() {
-                    if let Ok(t) = Table::read_csv(&plain) {
-                        t.write_csv(&gz)?;
-                        std::fs::remove_file(&plain).map_err(|e| ExperimentError::io(&plain, e))?;
-                        let stale = super::receipt::receipt_path(&plain);
-                        if stale.exists() {
-                            std::fs::remove_file(&stale)
-                                .map_err(|e| ExperimentError::io(&stale, e))?;
+                    // Checked like any cache before it is reused in its new form.
+                    let rel = format!("{TASKS_DIR}/{}", nm.trim_end_matches(".gz"));
+                    match reuse_cache(&plain, self.old_records.get(&rel).map(String::as_str)) {
+                        Ok((t, r, _)) => {
+                            t.write_csv(&gz)?;
+                            let (sha256, bytes) = sha256_file(&gz)?;
+                            write_receipt(&gz, &Receipt { sha256, bytes, ..r })?;
+                            std::fs::remove_file(&plain)
+                                .map_err(|e| ExperimentError::io(&plain, e))?;
+                            let stale = receipt_path(&plain);
+                            if stale.exists() {
+                                std::fs::remove_file(&stale)
+                                    .map_err(|e| ExperimentError::io(&stale, e))?;
+                            }
                         }
+                        Err(why) => eprintln!("[{experiment}] not compressing: {why}"),
                     }
                 }
             }
@@ -616,6 +626,11 @@ impl RunContext {
                         }
                     }
                     Some(Err(e)) => {
+                        if let (ExperimentError::TaskFailed { key, source }, Some(_)) =
+                            (&e, super::runner::interrupted_by(&e))
+                        {
+                            self.info(format!("task `{key}`: {source}"));
+                        }
                         n_failed += 1;
                         if first_err.is_none() {
                             first_err = Some(e);
@@ -625,6 +640,7 @@ impl RunContext {
             }
             start = end;
         }
+        drop(_reporter);
         bar.finish_and_clear();
         self.old_records = old_records;
         self.tasks_total += n;
@@ -634,7 +650,10 @@ impl RunContext {
                  kept, and no manifest lists them): their hashes are recorded now"
             ));
         }
-        if let (Some(signal), Some(_)) = (crate::interrupt::requested(), &first_err) {
+        if let Some(signal) = first_err
+            .as_ref()
+            .and_then(|e| super::runner::interrupted_by(e))
+        {
             return Err(ExperimentError::Interrupted {
                 experiment: experiment.to_string(),
                 signal,
@@ -677,6 +696,25 @@ impl RunContext {
         std::fs::create_dir_all(out).map_err(|e| ExperimentError::io(out, e))?;
         let old_manifest = out.join(MANIFEST_FILE);
         if let Ok(m) = Manifest::read(out) {
+            // Caches older than receipts: the hashes this manifest recorded become their
+            // receipts before the manifest goes, so a run stopped before it reaches them still
+            // leaves them checkable.
+            for f in m
+                .files
+                .iter()
+                .filter(|f| f.path.starts_with(&format!("{TASKS_DIR}/")))
+            {
+                let cache = out.join(&f.path);
+                if cache.is_file() && !receipt_path(&cache).exists() {
+                    let r = Receipt {
+                        sha256: f.sha256.clone(),
+                        bytes: f.bytes,
+                        wall_s: None,
+                        cpu_s: None,
+                    };
+                    write_receipt(&cache, &r)?;
+                }
+            }
             self.old_records = m
                 .files
                 .into_iter()
@@ -850,7 +888,7 @@ impl RunContext {
     fn lock_dependency(&mut self, name: &str) -> Result<()> {
         let dir = self.dependency_dir(name);
         if !self.setup.plan && !self.dep_locks.contains_key(name) && dir.is_dir() {
-            let lock = super::runner::lock_dir(
+            let lock = super::lock::lock_dir(
                 &dir,
                 true,
                 &format!("`{name}`, read by `{}`", self.setup.experiment),
@@ -955,6 +993,7 @@ impl RunContext {
     /// Reads a CSV table `rel` (e.g. `alpha.csv` or `tasks/T=2__rep=0.csv`) of dependency
     /// `name`; a task cache the dependency kept compressed (`rel.gz`) is read from there.
     pub fn read_dependency_table(&mut self, name: &str, rel: &str) -> Result<Table> {
+        self.lock_dependency(name)?;
         let dir = self.dependency_dir(name);
         let gz = format!("{rel}.gz");
         let rel = if !dir.join(rel).exists() && dir.join(&gz).exists() {
@@ -1085,7 +1124,7 @@ fn reuse_cache(
     let bytes =
         std::fs::read(path).map_err(|e| format!("cache {} unreadable: {e}", path.display()))?;
     let found = sha256_hex(&bytes);
-    let receipt = read_receipt(path);
+    let receipt = receipt_of(path)?;
     let expected = receipt
         .as_ref()
         .map(|r| (r.sha256.clone(), "its receipt"))

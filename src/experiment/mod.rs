@@ -78,6 +78,7 @@ pub mod context;
 pub mod cost;
 pub mod error;
 pub mod golden;
+pub mod lock;
 pub mod manifest;
 pub mod plot;
 pub mod profile;

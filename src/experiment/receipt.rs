@@ -55,8 +55,20 @@ pub fn is_receipt_name(name: &str) -> bool {
 
 /// The receipt of the cache at `cache`, if one is there and readable.
 pub fn read_receipt(cache: &Path) -> Option<Receipt> {
-    let text = std::fs::read_to_string(receipt_path(cache)).ok()?;
-    serde_json::from_str(&text).ok()
+    receipt_of(cache).ok().flatten()
+}
+
+/// The receipt of the cache at `cache`: `Ok(None)` if there is none, an error (saying why) if
+/// one is there but cannot be read, which counts as a mismatch, not as a missing receipt.
+pub fn receipt_of(cache: &Path) -> std::result::Result<Option<Receipt>, String> {
+    let path = receipt_path(cache);
+    match std::fs::read_to_string(&path) {
+        Ok(text) => serde_json::from_str(&text)
+            .map(Some)
+            .map_err(|e| format!("its receipt {} is unreadable: {e}", path.display())),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(format!("its receipt {} is unreadable: {e}", path.display())),
+    }
 }
 
 /// Writes the receipt of the cache at `cache` atomically.

@@ -22,6 +22,7 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use super::context::{ContextSetup, RunContext, Shard};
 use super::error::{ExperimentError, Result};
+use super::lock::{lock_dir, lock_output_dir, DirLock};
 use super::manifest::{file_records, git_info, list_files, Manifest, MANIFEST_SCHEMA};
 use super::profile::{experiments_dir, ExperimentConfig, Profile};
 use super::shard::PlanEnd;
@@ -69,6 +70,10 @@ pub struct RunOptions {
     pub progress: bool,
     /// Compute only one shard of every task list and stop (see [`Shard`]). Default `None`.
     pub shard: Option<Shard>,
+    /// Return the existing manifest, without running, if the directory already holds a current
+    /// run (same config, verified), checked again under the lock: for dependencies that a
+    /// concurrent run may have made current meanwhile. Default `false`.
+    pub reuse_if_current: bool,
 }
 
 impl RunOptions {
@@ -83,6 +88,7 @@ impl RunOptions {
             fresh: false,
             progress: true,
             shard: None,
+            reuse_if_current: false,
         }
     }
 }
@@ -184,13 +190,35 @@ pub fn run_experiment_with(exp: &dyn Experiment, opts: &RunOptions) -> Result<Ma
     let config_profile_text = config.profile_text.clone();
     let config_sha256 = config.profile_sha256.clone();
     let config_file_sha256 = config.file_sha256.clone();
-    let _lock = lock_output_dir(name, out, opts.shard.is_some())?;
+    let _lock = if opts.reuse_if_current && opts.shard.is_none() {
+        // A dependency of the run asked for: if another run made it current meanwhile, reuse it.
+        // Looked at under a shared lock first, which does not wait for that run's readers.
+        std::fs::create_dir_all(out).map_err(|e| ExperimentError::io(out, e))?;
+        if let Some(m) = current_manifest(
+            out,
+            &lock_dir(out, true, name)?,
+            name,
+            opts.profile,
+            &config_sha256,
+        ) {
+            return Ok(m);
+        }
+        let exclusive = lock_output_dir(name, out, false)?;
+        if let Some(m) = current_manifest(out, &exclusive, name, opts.profile, &config_sha256) {
+            return Ok(m);
+        }
+        exclusive
+    } else {
+        lock_output_dir(name, out, opts.shard.is_some())?
+    };
     let outcome = pool.install(|| exp.run(&mut ctx));
-    if let (Err(_), Some(signal)) = (&outcome, crate::interrupt::requested()) {
-        return Err(ExperimentError::Interrupted {
-            experiment: name.to_string(),
-            signal,
-        });
+    if let Err(e) = &outcome {
+        if let Some(signal) = interrupted_by(e) {
+            return Err(ExperimentError::Interrupted {
+                experiment: name.to_string(),
+                signal,
+            });
+        }
     }
     outcome?;
     ctx.prepare_output()?;
@@ -238,39 +266,37 @@ pub fn run_experiment_with(exp: &dyn Experiment, opts: &RunOptions) -> Result<Ma
     Ok(manifest)
 }
 
-/// Locks the output directory `out` of experiment `name` for this run (created if missing):
-/// exclusively, or shared for a shard (shards of one experiment share a directory and run
-/// together). The lock is advisory (`flock`), held until the returned file is dropped, and
-/// released by the kernel if the process dies. A run that finds the directory locked says so and
-/// waits; it then reuses the task caches the other run wrote.
-pub(crate) fn lock_output_dir(name: &str, out: &Path, shared: bool) -> Result<std::fs::File> {
-    std::fs::create_dir_all(out).map_err(|e| ExperimentError::io(out, e))?;
-    lock_dir(out, shared, &format!("`{name}`"))
+/// The signal of a stop request if `e` or an error in its source chain is the stop itself
+/// (a guard failure or a full disk met while stopping keeps its own error and exit code).
+pub(crate) fn interrupted_by(e: &(dyn std::error::Error + 'static)) -> Option<i32> {
+    let mut cur: Option<&(dyn std::error::Error + 'static)> = Some(e);
+    while let Some(err) = cur {
+        if let Some(ExperimentError::Interrupted { signal, .. }) = err.downcast_ref() {
+            return Some(*signal);
+        }
+        if let Some(crate::dem::error::DemError::Interrupted { signal, .. }) = err.downcast_ref() {
+            return Some(*signal);
+        }
+        cur = err.source();
+    }
+    None
 }
 
-/// Locks directory `dir` (see [`lock_output_dir`]); `what` names it in the waiting message.
-pub(crate) fn lock_dir(dir: &Path, shared: bool, what: &str) -> Result<std::fs::File> {
-    let f = std::fs::File::open(dir).map_err(|e| ExperimentError::io(dir, e))?;
-    let got = if shared {
-        f.try_lock_shared()
-    } else {
-        f.try_lock()
-    };
-    match got {
-        Ok(()) => Ok(f),
-        Err(std::fs::TryLockError::WouldBlock) => {
-            eprintln!(
-                "[{what}] waiting: another sandpile run is using {}",
-                dir.display()
-            );
-            let r = if shared { f.lock_shared() } else { f.lock() };
-            r.map_err(|e| ExperimentError::io(dir, e))?;
-            eprintln!("[{what}] {} is free; going on", dir.display());
-            Ok(f)
-        }
-        // No locks on this file system: run unlocked, as before locks were taken.
-        Err(std::fs::TryLockError::Error(_)) => Ok(f),
-    }
+/// The manifest in `out` if it is a complete, unmodified run of `name` at `profile` with the
+/// config hash `config_sha256` (read while `_lock` is held).
+fn current_manifest(
+    out: &Path,
+    _lock: &DirLock,
+    name: &str,
+    profile: Profile,
+    config_sha256: &str,
+) -> Option<Manifest> {
+    let m = Manifest::read(out).ok()?;
+    let current = m.experiment == name
+        && m.profile == profile
+        && m.config_sha256 == config_sha256
+        && super::manifest::verify(out).is_ok_and(|r| r.ok);
+    current.then_some(m)
 }
 
 /// A config path for the manifest: relative to the crate directory when inside it.

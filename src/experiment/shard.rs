@@ -482,6 +482,9 @@ pub fn merge(exp: &dyn Experiment, opts: &RunOptions, from: &[PathBuf]) -> Resul
             )));
         }
     }
+    // Held through the reduction below (which locks it again, re-entrantly), so no shard or run
+    // writes here while the merge clears and copies caches.
+    let _lock = super::lock::lock_output_dir(name, out, false)?;
     let out_valid = CacheStamp::read(out).as_ref() == Some(&plan.stamp);
     let mut copies: Vec<(&str, PathBuf)> = Vec::new();
     let mut missing: Vec<&str> = Vec::new();
