@@ -666,13 +666,13 @@ fn chain_plot(
 mod tests {
     use super::*;
 
-    /// The ci, quick and paper profiles of `experiments/mode_memory.toml` all parse.
+    /// The ci, quick, decide and paper profiles of `experiments/mode_memory.toml` all parse.
     #[test]
     fn every_profile_parses() {
         let dir = crate::experiment::experiments_dir();
         let all =
             crate::experiment::profile::check_all_profiles::<Params>(&dir, "mode_memory").unwrap();
-        assert_eq!(all.len(), 3);
+        assert_eq!(all.len(), 4);
         for p in &all {
             assert!(p.tau_m <= 0.5 * p.tau_f && p.chains >= 1 && p.stops >= 1);
         }
