@@ -207,18 +207,16 @@ pub fn default_out_dir(profile: Profile, name: &str) -> PathBuf {
 }
 
 /// True if `dir` holds a complete, unmodified run of `name` at `profile` with the current
-/// config.
-fn is_up_to_date(dir: &std::path::Path, name: &str, profile: Profile) -> bool {
-    let Ok(m) = Manifest::read(dir) else {
-        return false;
-    };
-    let Ok(cfg) = ExperimentConfig::load(&experiments_dir(), name, profile) else {
-        return false;
-    };
-    m.experiment == name
-        && m.profile == profile
-        && m.config_sha256 == cfg.profile_sha256
-        && verify_dir(dir).map(|r| r.ok).unwrap_or(false)
+/// config (the runner's own check, [`super::runner::current_manifest`], under `lock`).
+fn is_up_to_date(
+    dir: &std::path::Path,
+    lock: &super::lock::DirLock,
+    name: &str,
+    profile: Profile,
+) -> bool {
+    ExperimentConfig::load(&experiments_dir(), name, profile).is_ok_and(|cfg| {
+        super::runner::current_manifest(dir, lock, name, profile, &cfg.profile_sha256).is_some()
+    })
 }
 
 /// `sandpile run`: runs the experiment (after its stale dependencies with `--with-deps`);
@@ -249,8 +247,8 @@ pub fn run(args: &RunArgs, registry: &Registry) -> Result<Vec<Manifest>> {
         if !is_target && dir.is_dir() {
             // Looked at under a shared lock: a run of the dependency elsewhere is waited for,
             // and its outputs are then reused if they are up to date.
-            let _reading = super::lock::lock_dir(&dir, true, &format!("`{}`", e.name()))?;
-            if is_up_to_date(&dir, e.name(), args.profile) {
+            let reading = super::lock::lock_dir(&dir, true, &format!("`{}`", e.name()))?;
+            if is_up_to_date(&dir, &reading, e.name(), args.profile) {
                 continue;
             }
         }

@@ -300,9 +300,6 @@ pub struct RunContext {
     /// Wall and CPU seconds of the run's tasks over all their sittings, cached ones included
     /// (from their receipts), and how many tasks have no known time.
     pub(crate) compute: ComputeTime,
-    /// The task-cache hashes the directory's previous manifest recorded (read before it is
-    /// removed): the expected hashes of caches older than receipts.
-    old_records: HashMap<String, String>,
     /// Shared locks held on the dependencies' directories while this run reads them.
     dep_locks: HashMap<String, super::lock::DirLock>,
 }
@@ -325,7 +322,6 @@ impl RunContext {
             tasks_cached: 0,
             tasks_computed: 0,
             compute: ComputeTime::default(),
-            old_records: HashMap::new(),
             dep_locks: HashMap::new(),
         }
     }
@@ -513,8 +509,7 @@ impl RunContext {
                 let plain = gz.with_extension("");
                 if !gz.is_file() && plain.is_file() {
                     // Checked like any cache before it is reused in its new form.
-                    let rel = format!("{TASKS_DIR}/{}", nm.trim_end_matches(".gz"));
-                    match reuse_cache(&plain, self.old_records.get(&rel).map(String::as_str)) {
+                    match reuse_cache(&plain) {
                         Ok((t, r, _)) => {
                             t.write_csv(&gz)?;
                             let (sha256, bytes) = sha256_file(&gz)?;
@@ -570,7 +565,6 @@ impl RunContext {
         });
 
         let pool = Arc::clone(&self.setup.pool);
-        let old_records = std::mem::take(&mut self.old_records);
         let mut first_err: Option<ExperimentError> = None;
         let mut n_failed = 0;
         let mut n_trusted = 0;
@@ -586,15 +580,7 @@ impl RunContext {
                             return None;
                         }
                         let path = tasks_dir.join(&names[index]);
-                        let old = old_records.get(&format!("{TASKS_DIR}/{}", names[index]));
-                        let r = run_one(
-                            experiment,
-                            index,
-                            &tasks[index],
-                            &path,
-                            cached[index].then_some(old.map(String::as_str)),
-                            &f,
-                        );
+                        let r = run_one(experiment, index, &tasks[index], &path, cached[index], &f);
                         bar.inc(1);
                         finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                         Some(r)
@@ -642,7 +628,6 @@ impl RunContext {
         }
         drop(_reporter);
         bar.finish_and_clear();
-        self.old_records = old_records;
         self.tasks_total += n;
         if n_trusted > 0 {
             self.info(format!(
@@ -699,11 +684,8 @@ impl RunContext {
             // Caches older than receipts: the hashes this manifest recorded become their
             // receipts before the manifest goes, so a run stopped before it reaches them still
             // leaves them checkable.
-            for f in m
-                .files
-                .iter()
-                .filter(|f| f.path.starts_with(&format!("{TASKS_DIR}/")))
-            {
+            let prefix = format!("{TASKS_DIR}/");
+            for f in m.files.iter().filter(|f| f.path.starts_with(&prefix)) {
                 let cache = out.join(&f.path);
                 if cache.is_file() && !receipt_path(&cache).exists() {
                     let r = Receipt {
@@ -715,12 +697,6 @@ impl RunContext {
                     write_receipt(&cache, &r)?;
                 }
             }
-            self.old_records = m
-                .files
-                .into_iter()
-                .filter(|f| f.path.starts_with(&format!("{TASKS_DIR}/")))
-                .map(|f| (f.path, f.sha256))
-                .collect();
         }
         match std::fs::remove_file(&old_manifest) {
             Ok(()) => {}
@@ -1026,15 +1002,14 @@ struct Ran {
     trusted: bool,
 }
 
-/// Reads back one task's cache, checked against its receipt (or `Some(old)`, the hash an earlier
-/// manifest recorded), or runs the task and caches its table with a receipt. `cached` is `None`
-/// when there is no cache file.
+/// Reads back one task's cache (`cached`: there is a cache file), checked against its receipt,
+/// or runs the task and caches its table with a receipt.
 fn run_one<D, F, E>(
     experiment: &str,
     index: usize,
     task: &Task<D>,
     path: &Path,
-    cached: Option<Option<&str>>,
+    cached: bool,
     f: &F,
 ) -> Result<Ran>
 where
@@ -1042,8 +1017,8 @@ where
     E: Into<BoxError>,
 {
     let resume_dir = task_resume_dir(path);
-    if let Some(old) = cached {
-        match reuse_cache(path, old) {
+    if cached {
+        match reuse_cache(path) {
             Ok((table, receipt, trusted)) => {
                 // Left over if the run was killed between caching the table and removing it.
                 remove_dir_if_present(&resume_dir)?;
@@ -1062,11 +1037,11 @@ where
         source,
     };
     if let Some(signal) = crate::interrupt::requested() {
-        return Err(failed(Box::new(crate::dem::error::DemError::Interrupted {
+        // Not started: nothing to checkpoint, and nothing to say per task.
+        return Err(ExperimentError::Interrupted {
+            experiment: experiment.to_string(),
             signal,
-            t: 0.0,
-            checkpointed: false,
-        })));
+        });
     }
     let input = TaskInput {
         index,
@@ -1114,26 +1089,20 @@ where
     })
 }
 
-/// The table of the cache at `path` if its bytes have the hash its receipt records (else `old`,
-/// an earlier manifest's record; with neither, the cache is trusted and given a receipt: the
-/// third value is then true). Otherwise why not, naming the file and both hashes.
-fn reuse_cache(
-    path: &Path,
-    old: Option<&str>,
-) -> std::result::Result<(Table, Receipt, bool), String> {
+/// The table of the cache at `path` if its bytes have the hash its receipt records (a cache older
+/// than receipts got its previous manifest's hash as receipt in `prepare_output`; with no record
+/// at all it is trusted and given a receipt: the third value is then true). Otherwise why not,
+/// naming the file and both hashes.
+fn reuse_cache(path: &Path) -> std::result::Result<(Table, Receipt, bool), String> {
     let bytes =
         std::fs::read(path).map_err(|e| format!("cache {} unreadable: {e}", path.display()))?;
     let found = sha256_hex(&bytes);
     let receipt = receipt_of(path)?;
-    let expected = receipt
-        .as_ref()
-        .map(|r| (r.sha256.clone(), "its receipt"))
-        .or_else(|| old.map(|h| (h.to_string(), "the previous manifest")));
-    if let Some((want, from)) = &expected {
+    if let Some(want) = receipt.as_ref().map(|r| &r.sha256) {
         if *want != found {
             return Err(format!(
-                "cache {} has sha256 {found}, where {from} records {want} (edited or damaged \
-                 since it was written)",
+                "cache {} has sha256 {found}, where its receipt records {want} (edited or \
+                 damaged since it was written)",
                 path.display()
             ));
         }
@@ -1150,7 +1119,7 @@ fn reuse_cache(
                 cpu_s: None,
             };
             write_receipt(path, &r).map_err(|e| e.to_string())?;
-            Ok((table, r, expected.is_none()))
+            Ok((table, r, true))
         }
     }
 }

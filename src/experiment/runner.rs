@@ -284,7 +284,7 @@ pub(crate) fn interrupted_by(e: &(dyn std::error::Error + 'static)) -> Option<i3
 
 /// The manifest in `out` if it is a complete, unmodified run of `name` at `profile` with the
 /// config hash `config_sha256` (read while `_lock` is held).
-fn current_manifest(
+pub(crate) fn current_manifest(
     out: &Path,
     _lock: &DirLock,
     name: &str,
