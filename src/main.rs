@@ -1,12 +1,13 @@
 //! The `sandpile` command line: parses arguments, calls the library, maps errors to exit codes.
 
 use clap::{Parser, Subcommand};
+use sandpile::analysis::AnalysisError;
 use sandpile::dem::collision::{run_collision, Partner};
 use sandpile::dem::config::SceneConfig;
 use sandpile::dem::integrate::{default_dt, D_MIN};
 use sandpile::dem::DemError;
 use sandpile::dem::{Dim, D2, D3};
-use sandpile::simulate::{pile_cache_dir, run_in_dir};
+use sandpile::simulate::{pile_cache_dir, run_in_dir_with};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -34,7 +35,7 @@ enum Command {
         /// Impact speed [sqrt(g d)].
         #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
         speed: f64,
-        /// Time step [sqrt(d/g)]; default: the scene default (shortest collision / 20).
+        /// Time step [sqrt(d/g)]; default: the scene default (shortest collision time / 50).
         #[arg(long, allow_negative_numbers = true)]
         dt: Option<f64>,
         /// Grain diameter [d].
@@ -52,7 +53,9 @@ enum Command {
     Experiment(sandpile::experiment::cli::Command),
     /// Runs a free scene from a TOML config (see experiments/scene2d.toml, scene3d.toml) and writes
     /// its series: observables.csv, ke_map.csv, summary.json. With `checkpoint_every` in the
-    /// config it checkpoints into OUT/checkpoint/, and the same command resumes from there.
+    /// config it checkpoints into OUT/checkpoint/, and the same command resumes from there. With
+    /// `dump_every` it also writes a trajectory: OUT/trajectory.xyz (extended XYZ, for OVITO and
+    /// ASE) and OUT/trajectory/frame-NNNNNN.vtk (for ParaView); see docs/trajectories.md.
     Simulate {
         /// The scene config.
         config: PathBuf,
@@ -112,9 +115,9 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             out,
             state_dir,
         } => {
-            let cfg = SceneConfig::load(&config)?;
+            let (cfg, output) = SceneConfig::load_with_output(&config)?;
             let cache = state_dir.unwrap_or_else(pile_cache_dir);
-            let summary = run_in_dir(&cfg, &cache, &out)?;
+            let summary = run_in_dir_with(&cfg, &output, &cache, &out)?;
             println!("{summary}");
         }
         Command::Spectrum(args) => {
@@ -164,15 +167,28 @@ fn exit_code(e: &(dyn std::error::Error + 'static)) -> u8 {
     if stopped_by_guard(e) {
         return 3;
     }
+    if let Some(a) = e.downcast_ref::<AnalysisError>() {
+        return analysis_exit_code(a);
+    }
     match e.downcast_ref::<DemError>() {
         Some(d) => d.exit_code(),
         None => 2,
     }
 }
 
-/// Exit codes: 0 success; 2 bad input (a config, a state file or an argument refused); 3 a run
-/// stopped by a guard (a blow-up: non-finite value or overlap beyond half a radius; the last
-/// checkpoint stays); 1 a failed read or write. Experiment commands keep the framework's codes
+/// The exit code of a failed `spectrum`: 1 for a file that cannot be read or written (a missing
+/// input among them), 2 for bad input (an unknown column, a malformed CSV, bad arguments).
+fn analysis_exit_code(e: &AnalysisError) -> u8 {
+    match e {
+        AnalysisError::Io { .. } => 1,
+        AnalysisError::Csv { source, .. } if source.is_io_error() => 1,
+        _ => 2,
+    }
+}
+
+/// Exit codes: 0 success; 2 bad input (a config, a state file, a CSV or an argument refused); 3 a
+/// run stopped by a guard (a blow-up: non-finite value or overlap beyond half a radius; the last
+/// checkpoint stays); 1 a failed read or write (a missing input file of `spectrum` among them). Experiment commands keep the framework's codes
 /// (1 failure, 2 config or usage, 3 verify mismatch, 4 missing dependency), except that a task
 /// stopped by a guard is 3 too. A run stopped by SIGTERM or SIGINT exits 128 + the signal (143,
 /// 130) after checkpointing ([`sandpile::interrupt`]).
@@ -229,5 +245,18 @@ mod tests {
         assert_eq!(exit_code(usage.as_ref()), 4);
         let other: Box<dyn std::error::Error> = "bad --dim".into();
         assert_eq!(exit_code(other.as_ref()), 2);
+        // `spectrum`: a file that cannot be read is 1 (docs/guide.md), bad input is 2.
+        let missing: Box<dyn std::error::Error> = Box::new(AnalysisError::Io {
+            action: "cannot read",
+            path: "nowhere.csv".into(),
+            source: std::io::Error::from(std::io::ErrorKind::NotFound),
+        });
+        assert_eq!(exit_code(missing.as_ref()), 1);
+        let column: Box<dyn std::error::Error> = Box::new(AnalysisError::TooShort {
+            field: "files".into(),
+            len: 0,
+            min: 1,
+        });
+        assert_eq!(exit_code(column.as_ref()), 2);
     }
 }

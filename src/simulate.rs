@@ -35,20 +35,43 @@
 //! ([`crate::experiments::pile3d::Pile3dRun`]) and `sleep_effect`'s runs, through [`run_from`]: the
 //! same loop from another first scene (a shared 3D pile re-seeded per replica, whose stream's
 //! seed the checkpoint keeps) with extra columns.
+//!
+//! # Trajectories ([`run_in_dir_with`], `dump_every` in the config; `docs/trajectories.md`)
+//! With `dump_every` ([`OutputConfig`]) the run writes a frame of every grain every that much
+//! simulated time of the sampled part (rounded to whole sample intervals), on the samples at
+//! t = dump_every, 2 dump_every, ... (the `t` of `observables.csv`):
+//! - [`TRAJECTORY_XYZ`]: one extended XYZ frame per dump, appended ([`crate::observe::dump::xyz_frame`]:
+//!   count line, `Lattice`, `Origin`, `Properties`, `Time=<t>`), for OVITO and ASE. While the run
+//!   goes the frames are appended to [`TRAJECTORY_PARTIAL`] (which OVITO can already open); when
+//!   it completes, that file is fsynced and renamed to [`TRAJECTORY_XYZ`], so the final file
+//!   appears whole or not at all;
+//! - [`TRAJECTORY_VTK_DIR`]`/frame-NNNNNN.vtk` (N = 1, 2, ...): the same frame as legacy VTK, each
+//!   written atomically, and [`TRAJECTORY_SERIES`] beside them (ParaView's file-series index with
+//!   the frames' times), written when the run completes.
+//!
+//! A checkpoint records the frames and the bytes of [`TRAJECTORY_PARTIAL`] written by then; a
+//! resumed run cuts the file back to that length (frames written after the checkpoint are written
+//! again, with the same bytes) and carries on, so the trajectory of a killed and resumed run is
+//! that of a run that never stopped. A checkpoint whose trajectory settings differ from the
+//! config's is refused. A run without `dump_every` removes a trajectory left in its folder by an
+//! earlier run.
 
-use crate::dem::config::SceneConfig;
+use crate::dem::config::{OutputConfig, SceneConfig};
 use crate::dem::dim::{Dim, D2, D3};
 use crate::dem::error::DemError;
+use crate::dem::grain::Grains;
 use crate::dem::scene::{build_scene, Scene, TableDim};
 use crate::dem::state::{decode, encode, SceneState};
 use crate::experiment::atomic::{remove_stale_temp_files, sha256_hex, write_atomic};
 use crate::experiment::Table;
 use crate::interrupt;
+use crate::observe::dump::{vtk_frame, vtk_series, xyz_frame, ParticleFrame, Up};
 use crate::observe::{
     ke_bins, sample, sample_3d, slope_angles, OBSERVABLE_COLUMNS, OBSERVABLE_COLUMNS_3D,
 };
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -58,6 +81,22 @@ pub const CHECKPOINT_DIR: &str = "checkpoint";
 pub const CHECKPOINT_STATE: &str = "scene.state";
 /// The `kind` of a checkpoint state file.
 pub const KIND_CHECKPOINT: &str = "checkpoint";
+/// The trajectory of a completed run with `dump_every`, in its output folder: extended XYZ, one
+/// frame after another (module doc).
+pub const TRAJECTORY_XYZ: &str = "trajectory.xyz";
+/// The trajectory of a run in progress, frames appended as they are taken; renamed to
+/// [`TRAJECTORY_XYZ`] when the run completes.
+pub const TRAJECTORY_PARTIAL: &str = "trajectory.xyz.partial";
+/// The folder of the trajectory's VTK frames (`frame-NNNNNN.vtk`, [`vtk_frame_name`]).
+pub const TRAJECTORY_VTK_DIR: &str = "trajectory";
+/// ParaView's file-series index of the VTK frames (their names and times), in
+/// [`TRAJECTORY_VTK_DIR`].
+pub const TRAJECTORY_SERIES: &str = "frames.vtk.series";
+
+/// The file name of VTK frame `n` (1, 2, ...: the frame at t = n dump_every).
+pub fn vtk_frame_name(n: u64) -> String {
+    format!("frame-{n:06}.vtk")
+}
 
 /// The folder where prepared piles are cached: `$SANDPILE_STATE_DIR`, else `state/` in the
 /// package's folder.
@@ -329,6 +368,9 @@ pub struct RunSummary {
     pub slope_right_deg: f64,
     /// How many times the run resumed from a checkpoint.
     pub resumed: u32,
+    /// Frames of the trajectory written (`dump_every`; absent without one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub trajectory_frames: Option<u64>,
 }
 
 /// The part of a run a checkpoint is in.
@@ -385,6 +427,20 @@ pub struct Progress {
     pub steps0: u64,
     /// The sample chunks written so far, in order.
     pub chunks: Vec<Chunk>,
+    /// The trajectory written so far (`dump_every`), if the run writes one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trajectory: Option<TrajectoryProgress>,
+}
+
+/// How much of a trajectory a run has written (saved in checkpoints; module doc).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TrajectoryProgress {
+    /// Samples between two frames.
+    pub samples_per_frame: u64,
+    /// Frames written.
+    pub frames: u64,
+    /// Bytes of [`TRAJECTORY_PARTIAL`] that hold them.
+    pub xyz_bytes: u64,
 }
 
 /// A checkpoint's body: the run's progress and the scene.
@@ -624,6 +680,18 @@ pub fn run_from<D: Observed>(
     source: &RunSource<'_, D>,
     out_dir: Option<&Path>,
 ) -> Result<RunOutput<D>, DemError> {
+    run_from_dumping(cfg, source, out_dir, None).map(|(out, _)| out)
+}
+
+/// [`run_from`], writing a trajectory into `out_dir` with a frame every `samples_per_frame`
+/// samples if that is given (module doc); the trajectory is returned open, for
+/// [`TrajectoryOut::finish`] once the run's other outputs are written.
+fn run_from_dumping<D: Observed>(
+    cfg: &SceneConfig,
+    source: &RunSource<'_, D>,
+    out_dir: Option<&Path>,
+    samples_per_frame: Option<u64>,
+) -> Result<(RunOutput<D>, Option<TrajectoryOut>), DemError> {
     cfg.validate()?;
     let start = Instant::now();
     let cpu0 = interrupt::thread_cpu_time();
@@ -663,9 +731,14 @@ pub fn run_from<D: Observed>(
                 resumed: 0,
                 steps0: scene.world.steps,
                 chunks: Vec::new(),
+                trajectory: None,
             };
             (scene, progress, Vec::new())
         }
+    };
+    let mut trajectory = match out_dir {
+        Some(dir) => TrajectoryOut::open(dir, samples_per_frame, &mut progress, ck_dir.as_deref())?,
+        None => None,
     };
     let dt = scene.world.dt;
     let per_sample = ((cfg.sample_dt / dt).round() as u64).max(1);
@@ -721,9 +794,17 @@ pub fn run_from<D: Observed>(
                 let records = &mut records;
                 let bins = &mut bins;
                 let bad_extra = &mut bad_extra;
+                let mut dumping = trajectory.as_mut().map(|d| (d.every, &mut d.pending));
                 scene.run(span, cfg.sample_dt, |s| {
                     if phase == Phase::Sampling {
                         let t = s.world.t - t0;
+                        if let Some((every, pending)) = &mut dumping {
+                            // The rows so far, this one included (records are whole rows here).
+                            let rows = (records.len() / width + 1) as u64;
+                            if rows.is_multiple_of(*every) {
+                                pending.push(frame_texts(&s.world.grains, t, rows / *every));
+                            }
+                        }
                         records.extend(D::sample_row(s, t));
                         let extra = (source.extra)(s);
                         if extra.len() != n_extra {
@@ -749,6 +830,9 @@ pub fn run_from<D: Observed>(
                         format!("{n_extra} values per sample, as many as named"),
                     ));
                 }
+                if let Some(d) = trajectory.as_mut() {
+                    d.flush(&mut progress)?;
+                }
                 left -= piece;
                 progress.done += piece;
                 let before = if phase == Phase::Sampling {
@@ -765,6 +849,9 @@ pub fn run_from<D: Observed>(
                 if let (Some(signal), false) = (interrupt::requested(), finished) {
                     let checkpointed = ck_dir.is_some() && every.is_some();
                     if let (true, Some(dir)) = (checkpointed, &ck_dir) {
+                        if let Some(d) = &trajectory {
+                            d.sync()?;
+                        }
                         write_checkpoint(
                             &mut scene,
                             cfg,
@@ -784,6 +871,9 @@ pub fn run_from<D: Observed>(
             }
             if let (Some(k), Some(dir)) = (every, &ck_dir) {
                 if progress.done % k == 0 && progress.done < total {
+                    if let Some(d) = &trajectory {
+                        d.sync()?;
+                    }
                     write_checkpoint(
                         &mut scene,
                         cfg,
@@ -827,13 +917,17 @@ pub fn run_from<D: Observed>(
         slope_left_deg,
         slope_right_deg,
         resumed: progress.resumed,
+        trajectory_frames: progress.trajectory.as_ref().map(|t| t.frames),
     };
-    Ok(RunOutput {
-        series,
-        ke_map,
-        summary,
-        grains: scene.world.grains,
-    })
+    Ok((
+        RunOutput {
+            series,
+            ke_map,
+            summary,
+            grains: scene.world.grains,
+        },
+        trajectory,
+    ))
 }
 
 /// [`run`] for 2D.
@@ -846,25 +940,40 @@ pub fn run_3d(cfg: &SceneConfig, cache_dir: &Path) -> Result<RunOutput<D3>, DemE
     run::<D3>(cfg, cache_dir)
 }
 
-/// The output files of [`run_in_dir`].
+/// The output files of [`run_in_dir`] (with `dump_every`, [`run_in_dir_with`] writes the
+/// trajectory too: [`TRAJECTORY_XYZ`], [`TRAJECTORY_VTK_DIR`]).
 pub const OUTPUT_FILES: [&str; 3] = ["observables.csv", "ke_map.csv", "summary.json"];
+
+/// `sandpile simulate` without output settings: [`run_in_dir_with`] with no trajectory.
+pub fn run_in_dir(cfg: &SceneConfig, cache_dir: &Path, out_dir: &Path) -> Result<String, DemError> {
+    run_in_dir_with(cfg, &OutputConfig::default(), cache_dir, out_dir)
+}
 
 /// `sandpile simulate`: runs `cfg` into `out_dir` with checkpoints ([`run_checkpointed`]), then
 /// writes `observables.csv`, `ke_map.csv` (if the map is on) and `summary.json`, each atomically,
-/// and removes the checkpoint. Returns the summary as pretty JSON.
-pub fn run_in_dir(cfg: &SceneConfig, cache_dir: &Path, out_dir: &Path) -> Result<String, DemError> {
+/// completes the trajectory if `output` asks for one (module doc; else removes one an earlier run
+/// left there), and removes the checkpoint. Returns the summary as pretty JSON.
+pub fn run_in_dir_with(
+    cfg: &SceneConfig,
+    output: &OutputConfig,
+    cache_dir: &Path,
+    out_dir: &Path,
+) -> Result<String, DemError> {
+    cfg.validate()?;
+    output.validate(cfg)?;
     if out_dir.is_dir() {
         remove_stale_temp_files(out_dir).map_err(|e| DemError::Write {
             path: out_dir.to_path_buf(),
             message: e.to_string(),
         })?;
     }
-    let (series, ke_map, summary) = if cfg.dim == 3 {
-        let r = run_checkpointed::<D3>(cfg, cache_dir, out_dir)?;
-        (r.series, r.ke_map, r.summary)
+    let every = output.samples_per_frame(cfg);
+    let (series, ke_map, summary, trajectory) = if cfg.dim == 3 {
+        let (r, t) = run_checkpointed_dumping::<D3>(cfg, cache_dir, out_dir, every)?;
+        (r.series, r.ke_map, r.summary, t)
     } else {
-        let r = run_checkpointed::<D2>(cfg, cache_dir, out_dir)?;
-        (r.series, r.ke_map, r.summary)
+        let (r, t) = run_checkpointed_dumping::<D2>(cfg, cache_dir, out_dir, every)?;
+        (r.series, r.ke_map, r.summary, t)
     };
     let werr = |path: PathBuf, e: crate::experiment::ExperimentError| DemError::Write {
         path,
@@ -882,9 +991,316 @@ pub fn run_in_dir(cfg: &SceneConfig, cache_dir: &Path, out_dir: &Path) -> Result
     let text = serde_json::to_string_pretty(&summary).expect("a summary always serialises");
     let p = out_dir.join(OUTPUT_FILES[2]);
     write_atomic(&p, format!("{text}\n").as_bytes()).map_err(|e| werr(p.clone(), e))?;
+    match trajectory {
+        Some(t) => {
+            let times = series
+                .values("t")
+                .map_err(|e| werr(out_dir.join(OUTPUT_FILES[0]), e))?;
+            t.finish(times)?;
+        }
+        // A trajectory left by an earlier run with another config would not belong to this one.
+        None => remove_trajectory(out_dir)?,
+    }
     let ck = out_dir.join(CHECKPOINT_DIR);
     if ck.exists() {
         std::fs::remove_dir_all(&ck).map_err(|e| DemError::io(&ck, e))?;
     }
     Ok(text)
+}
+
+/// [`run_checkpointed`] writing a trajectory with a frame every `samples_per_frame` samples, if
+/// that is given (module doc).
+fn run_checkpointed_dumping<D: Observed>(
+    cfg: &SceneConfig,
+    cache_dir: &Path,
+    out_dir: &Path,
+    samples_per_frame: Option<u64>,
+) -> Result<(RunOutput<D>, Option<TrajectoryOut>), DemError> {
+    let start = || prepared_scene::<D>(cfg, cache_dir);
+    run_from_dumping::<D>(
+        cfg,
+        &RunSource::plain(cfg, &start),
+        Some(out_dir),
+        samples_per_frame,
+    )
+}
+
+/// One trajectory frame, as text: its number (1, 2, ...), time, extended XYZ frame and VTK file.
+struct FrameText {
+    n: u64,
+    xyz: String,
+    vtk: String,
+}
+
+/// The frame of `grains` at time `t` (of the sampled part), number `n`: every grain's position
+/// and velocity with three components (z = 0 in 2D), radius, fixedness and id, in a cell that
+/// holds them all (their bounding box with 1 d to spare; in 2D z from -0.5 to 0.5).
+fn frame_texts<D: Dim>(grains: &Grains<D>, t: f64, n: u64) -> Result<FrameText, String> {
+    let three = |v: D::Vector| {
+        let mut a = [0.0; 3];
+        for (k, c) in a.iter_mut().enumerate().take(D::D) {
+            *c = D::get(v, k);
+        }
+        a
+    };
+    let x: Vec<[f64; 3]> = grains.x.iter().map(|&p| three(p)).collect();
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for (p, r) in x.iter().zip(&grains.r) {
+        for k in 0..D::D {
+            lo[k] = lo[k].min(p[k] - r);
+            hi[k] = hi[k].max(p[k] + r);
+        }
+    }
+    for k in 0..3 {
+        if k >= D::D {
+            (lo[k], hi[k]) = (-0.5, 0.5);
+        } else if lo[k].is_finite() && hi[k].is_finite() {
+            (lo[k], hi[k]) = (lo[k] - 1.0, hi[k] + 1.0);
+        } else {
+            (lo[k], hi[k]) = (-1.0, 1.0);
+        }
+    }
+    let frame = ParticleFrame {
+        v: grains.v.iter().map(|&v| three(v)).collect(),
+        x,
+        radius: grains.r.clone(),
+        fixed: (0..grains.len()).map(|i| grains.is_fixed(i)).collect(),
+        origin: lo,
+        lengths: [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]],
+    };
+    let ids = Some(grains.id.as_slice());
+    let title = format!("sandpile trajectory, frame {n}, t = {t:?}");
+    Ok(FrameText {
+        n,
+        xyz: xyz_frame(&frame, Some(t), ids)?,
+        vtk: vtk_frame(&frame, &title, Up::of_dim(D::D), Some(t), ids)?,
+    })
+}
+
+/// The trajectory of a run being written (module doc).
+struct TrajectoryOut {
+    /// The run's output folder.
+    dir: PathBuf,
+    /// Samples between two frames.
+    every: u64,
+    /// [`TRAJECTORY_PARTIAL`], open for appending.
+    file: std::fs::File,
+    /// Its path.
+    partial: PathBuf,
+    /// Frames taken and not yet written.
+    pending: Vec<Result<FrameText, String>>,
+    /// Frames written.
+    frames: u64,
+}
+
+impl TrajectoryOut {
+    /// The trajectory of a run into `dir` with a frame every `every` samples (None: no
+    /// trajectory), carrying on from the one `progress` records if the run resumed from a
+    /// checkpoint (in `ck_dir`); sets `progress.trajectory`. A checkpoint whose trajectory does
+    /// not match is refused, and so is a partial trajectory shorter than the checkpoint lists.
+    fn open(
+        dir: &Path,
+        every: Option<u64>,
+        progress: &mut Progress,
+        ck_dir: Option<&Path>,
+    ) -> Result<Option<Self>, DemError> {
+        let state = ck_dir.unwrap_or(dir).join(CHECKPOINT_STATE);
+        let restart = format!("delete {} to start over", ck_dir.unwrap_or(dir).display());
+        // Sampling has begun, so frames were (or would have been) taken before the checkpoint.
+        let started = progress.phase == Phase::Sampling && progress.done > 0;
+        let recorded = progress.trajectory.take();
+        let Some(every) = every else {
+            if let (Some(tp), true) = (recorded, started) {
+                return Err(DemError::state(
+                    &state,
+                    format!(
+                        "a checkpoint of a run that writes a trajectory (a frame every {} \
+                         samples); set `dump_every` again, or {restart}",
+                        tp.samples_per_frame
+                    ),
+                ));
+            }
+            return Ok(None);
+        };
+        let tp = match recorded {
+            Some(tp) if tp.samples_per_frame == every => tp,
+            Some(tp) if started => {
+                return Err(DemError::state(
+                    &state,
+                    format!(
+                        "a checkpoint of a run with a trajectory frame every {} samples, where \
+                         `dump_every` now asks for one every {every}; set it back, or {restart}",
+                        tp.samples_per_frame
+                    ),
+                ))
+            }
+            None if started => {
+                return Err(DemError::state(
+                    &state,
+                    format!(
+                        "a checkpoint of a run without a trajectory (`dump_every`), whose frames \
+                         before the checkpoint were never taken; remove `dump_every`, or {restart}"
+                    ),
+                ))
+            }
+            _ => TrajectoryProgress {
+                samples_per_frame: every,
+                frames: 0,
+                xyz_bytes: 0,
+            },
+        };
+        std::fs::create_dir_all(dir).map_err(|e| DemError::io(dir, e))?;
+        let partial = dir.join(TRAJECTORY_PARTIAL);
+        if tp.xyz_bytes > 0 {
+            let finished = dir.join(TRAJECTORY_XYZ);
+            if !partial.exists() && finished.exists() {
+                // The attempt that resumes here had completed the trajectory and was stopped
+                // before it removed its checkpoint: carry on from the completed file.
+                std::fs::rename(&finished, &partial).map_err(|e| DemError::io(&finished, e))?;
+            }
+            let len = std::fs::metadata(&partial).map(|m| m.len()).unwrap_or(0);
+            if len < tp.xyz_bytes {
+                return Err(DemError::state(
+                    &partial,
+                    format!(
+                        "truncated or missing: {len} bytes where the checkpoint lists {} ({} \
+                         frames); {restart}",
+                        tp.xyz_bytes, tp.frames
+                    ),
+                ));
+            }
+        }
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&partial)
+            .map_err(|e| DemError::io(&partial, e))?;
+        // Frames written after the checkpoint are taken (and written) again.
+        file.set_len(tp.xyz_bytes)
+            .map_err(|e| DemError::io(&partial, e))?;
+        let frames = tp.frames;
+        progress.trajectory = Some(tp);
+        Ok(Some(TrajectoryOut {
+            dir: dir.to_path_buf(),
+            every,
+            file,
+            partial,
+            pending: Vec::new(),
+            frames,
+        }))
+    }
+
+    /// Writes the frames taken since the last call: appended to [`TRAJECTORY_PARTIAL`] and each
+    /// as its VTK file (atomically); `progress.trajectory` counts them.
+    fn flush(&mut self, progress: &mut Progress) -> Result<(), DemError> {
+        let werr = |path: &Path, message: String| DemError::Write {
+            path: path.to_path_buf(),
+            message,
+        };
+        for frame in self.pending.drain(..) {
+            let frame = frame.map_err(|m| werr(&self.partial, m))?;
+            self.file
+                .write_all(frame.xyz.as_bytes())
+                .map_err(|e| werr(&self.partial, e.to_string()))?;
+            let path = self
+                .dir
+                .join(TRAJECTORY_VTK_DIR)
+                .join(vtk_frame_name(frame.n));
+            write_atomic(&path, frame.vtk.as_bytes()).map_err(|e| werr(&path, e.to_string()))?;
+            self.frames = frame.n;
+            if let Some(tp) = progress.trajectory.as_mut() {
+                tp.frames = frame.n;
+                tp.xyz_bytes += frame.xyz.len() as u64;
+            }
+        }
+        Ok(())
+    }
+
+    /// Makes the frames written so far durable (before a checkpoint records them).
+    fn sync(&self) -> Result<(), DemError> {
+        self.file.sync_data().map_err(|e| DemError::Write {
+            path: self.partial.clone(),
+            message: e.to_string(),
+        })
+    }
+
+    /// Completes the trajectory of a finished run whose sample times are `times` (the `t` of
+    /// its series): [`TRAJECTORY_PARTIAL`] fsynced and renamed to [`TRAJECTORY_XYZ`], the
+    /// ParaView index [`TRAJECTORY_SERIES`] written, and VTK frames beyond the last (left by an
+    /// earlier, longer run) removed. Returns the number of frames.
+    fn finish(self, times: &[f64]) -> Result<u64, DemError> {
+        let werr = |path: &Path, message: String| DemError::Write {
+            path: path.to_path_buf(),
+            message,
+        };
+        self.sync()?;
+        let TrajectoryOut {
+            dir,
+            every,
+            file,
+            partial,
+            frames,
+            ..
+        } = self;
+        drop(file);
+        let xyz = dir.join(TRAJECTORY_XYZ);
+        std::fs::rename(&partial, &xyz).map_err(|e| werr(&xyz, e.to_string()))?;
+        if let Ok(d) = std::fs::File::open(&dir) {
+            let _ = d.sync_all();
+        }
+        let frames = frames.min(times.len() as u64 / every);
+        let files: Vec<(String, f64)> = (1..=frames)
+            .map(|n| (vtk_frame_name(n), times[(n * every - 1) as usize]))
+            .collect();
+        let vtk_dir = dir.join(TRAJECTORY_VTK_DIR);
+        let index = vtk_dir.join(TRAJECTORY_SERIES);
+        write_atomic(&index, vtk_series(&files).as_bytes())
+            .map_err(|e| werr(&index, e.to_string()))?;
+        remove_vtk_frames_after(&vtk_dir, frames)?;
+        Ok(frames)
+    }
+}
+
+/// Removes the VTK frames numbered above `last` in `vtk_dir` (files named as
+/// [`vtk_frame_name`] makes them; nothing else is touched).
+fn remove_vtk_frames_after(vtk_dir: &Path, last: u64) -> Result<(), DemError> {
+    let Ok(entries) = std::fs::read_dir(vtk_dir) else {
+        return Ok(());
+    };
+    for entry in entries {
+        let entry = entry.map_err(|e| DemError::io(vtk_dir, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let number = name
+            .strip_prefix("frame-")
+            .and_then(|r| r.strip_suffix(".vtk"))
+            .filter(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+            .and_then(|d| d.parse::<u64>().ok());
+        if number.is_some_and(|n| n > last || n == 0) {
+            let path = entry.path();
+            std::fs::remove_file(&path).map_err(|e| DemError::io(&path, e))?;
+        }
+    }
+    Ok(())
+}
+
+/// Removes a trajectory an earlier run left in `out_dir`: [`TRAJECTORY_XYZ`],
+/// [`TRAJECTORY_PARTIAL`], the VTK frames and their index, and [`TRAJECTORY_VTK_DIR`] if that
+/// leaves it empty.
+fn remove_trajectory(out_dir: &Path) -> Result<(), DemError> {
+    let vtk_dir = out_dir.join(TRAJECTORY_VTK_DIR);
+    for p in [
+        out_dir.join(TRAJECTORY_XYZ),
+        out_dir.join(TRAJECTORY_PARTIAL),
+        vtk_dir.join(TRAJECTORY_SERIES),
+    ] {
+        if p.is_file() {
+            std::fs::remove_file(&p).map_err(|e| DemError::io(&p, e))?;
+        }
+    }
+    if vtk_dir.is_dir() {
+        remove_vtk_frames_after(&vtk_dir, 0)?;
+        // Only if nothing else is in it.
+        let _ = std::fs::remove_dir(&vtk_dir);
+    }
+    Ok(())
 }

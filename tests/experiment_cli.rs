@@ -67,6 +67,7 @@ fn run_list_verify_report_through_the_cli() {
         shard: None,
         deps_dir: None,
         no_progress: true,
+        config: None,
     };
     let manifests = cli::run(&run_args, &reg).unwrap();
     assert_eq!(manifests.len(), 1);
@@ -113,6 +114,47 @@ fn run_list_verify_report_through_the_cli() {
     assert!(out.contains("index.html"), "{out}");
     let html = fs::read_to_string(reports.join("ci/index.html")).unwrap();
     assert!(html.contains("msd ratio") && html.contains("<svg"));
+
+    // A variation: an edited copy of the config, run with --config into its own directory; the
+    // manifest records the file and its profile, the standard run is untouched.
+    let variant = root.join("my_walk.toml");
+    fs::write(&variant, DEMO_TOML.replace("replicas = 3", "replicas = 2")).unwrap();
+    let standard = fs::read(reports.join("ci/demo_walk/manifest.json")).unwrap();
+    let mine = root.join("mine");
+    let with_config = |file: &str| {
+        let out = mine.to_str().unwrap();
+        let argv = [
+            "sandpile",
+            "run",
+            "demo_walk",
+            "--profile",
+            "ci",
+            "--config",
+            file,
+        ];
+        Cli::try_parse_from(argv.into_iter().chain(["--out", out, "--no-progress"])).unwrap()
+    };
+    let args = with_config(variant.to_str().unwrap());
+    cli::dispatch(&args, &reg).unwrap();
+    let m: Manifest =
+        serde_json::from_slice(&fs::read(mine.join("manifest.json")).unwrap()).unwrap();
+    assert!(m.config_file.ends_with("my_walk.toml"), "{}", m.config_file);
+    assert!(
+        m.config_profile_text.contains("replicas = 2"),
+        "{}",
+        m.config_profile_text
+    );
+    assert_eq!(
+        fs::read(reports.join("ci/demo_walk/manifest.json")).unwrap(),
+        standard
+    );
+    // --config without --out is refused (it would overwrite the standard run).
+    assert!(Cli::try_parse_from(["sandpile", "run", "demo_walk", "--config", "x.toml"]).is_err());
+    // A missing file names itself.
+    let args = with_config("/nonexistent/v.toml");
+    let err = cli::dispatch(&args, &reg).unwrap_err();
+    assert_eq!(err.exit_code(), 2);
+    assert!(err.to_string().contains("/nonexistent/v.toml"), "{err}");
 
     // An unknown experiment is a usage error naming the known ones.
     let args = Cli::try_parse_from(["sandpile", "run", "fig99", "--profile", "ci"]).unwrap();

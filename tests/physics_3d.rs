@@ -288,7 +288,7 @@ fn scene_config(width: f64, seed: u64, pile: &str) -> SceneConfig {
 /// tangential springs, capped at mu |F_n|) holds every grain of the pile. Asserted: no grain that
 /// touches at least two bodies (grains, rim or table) moves more than 0.01 d, the largest speed of
 /// any grain stays below 1e-3, no grain is lost. A grain alone on the table (one contact) is not
-/// held: the model has no rolling or twisting resistance (SPEC.md), so pure rolling and spinning
+/// held: the model has no rolling or twisting resistance (`docs/model.md`, What the law leaves out), so pure rolling and spinning
 /// about the vertical are undamped, and such a grain keeps whatever motion below the settling
 /// threshold (1e-3) it had (measured on w = 12: three lone grains near the rim moved 0.005 to
 /// 0.11 d in 500 time units at speeds up to 4.7e-4). Sleeping is off (a sleeper cannot creep by

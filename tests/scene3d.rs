@@ -15,8 +15,8 @@ fn temp_dir(name: &str) -> std::path::PathBuf {
     d
 }
 
-/// `experiments/scene3d.toml` parses, validates, and is the paper's 3D setting (SPEC.md, Scene and
-/// Figure 2): w = 30, H = 30 above the table, T = 2, the 3D contact constants (k_n = 1e4,
+/// `experiments/scene3d.toml` parses, validates, and is the paper's 3D setting (`docs/model.md`, Units
+/// and scene; Parameters): w = 30, H = 30 above the table, T = 2, the 3D contact constants (k_n = 1e4,
 /// eta_n = 140, k_t = 2500, eta_t = 72, mu = 0.2), and the default dt resolves the shortest
 /// collision (two free 0.8 d grains, t_c = 8.99e-3) 50 times: dt = 1.799e-4.
 #[test]
@@ -44,8 +44,8 @@ fn example_config_is_the_papers_3d_scene() {
 }
 
 /// `sandpile simulate` on a small 3D table (w = 6, fed at T = 1 from H = 6 above the table)
-/// writes the 3D columns with units; every sample has phi and theta in [-pi, pi] (atan2, SPEC.md
-/// eq. 7), n_table <= n_grains, and the apex above the table; the fed grains arrive (the count
+/// writes the 3D columns with units; every sample has phi and theta in [-pi, pi] (atan2;
+/// `docs/model.md`, Apex and Avalanche direction theta (eq. 7)), n_table <= n_grains, and the apex above the table; the fed grains arrive (the count
 /// grows by about duration / T, less what leaves the table).
 #[test]
 fn simulate_runs_a_3d_scene() {

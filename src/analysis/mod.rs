@@ -2,7 +2,7 @@
 //!
 //! Nothing here depends on the DEM engine. Every routine takes sampled series (apex position
 //! `x_top`, slope energies `k_l`/`k_r`, grain counts `N_l`/`N_r`, momenta, ...) and returns the
-//! observables of the paper ("Observables" in `SPEC.md`):
+//! observables of the paper ("Observables" in `docs/model.md`):
 //!
 //! - [`spectrum`]: one-sided power spectrum S(f) of a series, averaged over replicas, and a
 //!   log-binned view for plotting;

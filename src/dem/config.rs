@@ -7,6 +7,11 @@
 //! here: at most [`MAX_SAMPLES`] samples, [`MAX_STEPS`] steps and [`MAX_KE_CELLS`] cells of the
 //! kinetic-energy map, and a dt within the stability limit (t_c / 5, see
 //! [`crate::dem::integrate::validate_dt`]).
+//!
+//! A scene file may also hold output settings of `sandpile simulate` ([`OutputConfig`]: the
+//! top-level `dump_every`, a trajectory's frame interval). They choose what is written, not what
+//! is simulated, so they are kept out of [`SceneConfig`] (and of the pile keys, state files and
+//! checkpoint identities made from it); [`SceneConfig::from_toml_with_output`] reads both.
 
 use super::contact::ContactParams;
 use super::error::DemError;
@@ -164,6 +169,119 @@ pub const MAX_WIDTH: f64 = 10_000.0;
 pub const MAX_RELEASE_HEIGHT: f64 = 1000.0;
 /// Longest settling time of the initial pile [sqrt(d/g)].
 pub const MAX_SETTLE_TIME: f64 = 1e5;
+/// Most trajectory frames a run may write (`duration / dump_every`): 1e5 (one VTK file each).
+pub const MAX_FRAMES: f64 = 1e5;
+
+/// The top-level keys of a scene file that are [`OutputConfig`] fields, not [`SceneConfig`] ones.
+pub const OUTPUT_KEYS: [&str; 1] = ["dump_every"];
+
+/// What `sandpile simulate` writes beyond its series, read from the top level of the scene file
+/// (module doc). Not part of the scene: changing it changes no simulated number.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct OutputConfig {
+    /// Simulated time between two frames of the trajectory [sqrt(d/g)], rounded to whole sample
+    /// intervals; frames are taken in the sampled part, on the samples at t = dump_every,
+    /// 2 dump_every, ... (the `t` of `observables.csv`). Must be within
+    /// sample_dt <= dump_every <= duration, with at most [`MAX_FRAMES`] frames. Default: none
+    /// (no trajectory). See `docs/trajectories.md`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dump_every: Option<f64>,
+}
+
+impl OutputConfig {
+    /// Samples between two trajectory frames of a run of `scene` (`dump_every / sample_dt`
+    /// rounded, at least 1), or None without a trajectory.
+    pub fn samples_per_frame(&self, scene: &SceneConfig) -> Option<u64> {
+        self.dump_every
+            .map(|every| ((every / scene.sample_dt).round() as u64).max(1))
+    }
+
+    /// Checks the settings against `scene` (see [`allowed_range`]).
+    pub fn validate(&self, scene: &SceneConfig) -> Result<(), DemError> {
+        let (Some(every), Some(k)) = (self.dump_every, self.samples_per_frame(scene)) else {
+            return Ok(());
+        };
+        let samples = (scene.duration / scene.sample_dt * (1.0 + 1e-12)).floor();
+        let frames = (samples / k as f64).floor();
+        if !(every.is_finite()
+            && every >= scene.sample_dt
+            && every <= scene.duration
+            && (1.0..=MAX_FRAMES).contains(&frames))
+        {
+            return Err(DemError::config(
+                "dump_every",
+                every,
+                format!(
+                    "a finite number, sample_dt = {} <= dump_every <= duration = {} (at least one \
+                     frame), and at most {MAX_FRAMES:e} frames: dump_every >= {} [sqrt(d/g)]",
+                    scene.sample_dt,
+                    scene.duration,
+                    (scene.duration / MAX_FRAMES).max(scene.sample_dt)
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The output settings at the top level of a scene file ([`OUTPUT_KEYS`]) and the text with their
+/// lines blanked (spaces in place of `key = value`, so every other byte, line and span stays where
+/// it was for the scene's own errors). A text that does not parse is returned as is: the scene's
+/// parse reports it.
+fn split_output<'a>(
+    text: &'a str,
+    path: &Path,
+) -> Result<(OutputConfig, std::borrow::Cow<'a, str>), DemError> {
+    #[derive(Deserialize)]
+    struct Probe {
+        dump_every: Option<toml::Spanned<toml::Value>>,
+    }
+    let unchanged = (OutputConfig::default(), std::borrow::Cow::Borrowed(text));
+    let Ok(Probe {
+        dump_every: Some(value),
+    }) = toml::from_str::<Probe>(text)
+    else {
+        return Ok(unchanged);
+    };
+    let span = value.span();
+    let (start, end) = (char_floor(text, span.start), char_floor(text, span.end));
+    let every = match value.get_ref() {
+        toml::Value::Float(f) => *f,
+        toml::Value::Integer(i) => *i as f64,
+        other => {
+            let shown = text[start..end].trim();
+            let shown = if shown.contains('\n') {
+                String::new()
+            } else if shown.chars().count() > 60 {
+                format!(" = {}...", shown.chars().take(60).collect::<String>())
+            } else {
+                format!(" = {shown}")
+            };
+            return Err(DemError::Parse {
+                path: path.to_path_buf(),
+                field: Some("dump_every".into()),
+                message: format!(
+                    "field `dump_every`{shown} (line {}): invalid type: {}, expected a number; \
+                     allowed: {}",
+                    text[..start].matches('\n').count() + 1,
+                    other.type_str(),
+                    allowed_range("dump_every").unwrap_or_default()
+                ),
+            });
+        }
+    };
+    let line_start = text[..start].rfind('\n').map_or(0, |k| k + 1);
+    let mut blanked = String::with_capacity(text.len());
+    blanked.push_str(&text[..line_start]);
+    blanked.extend(std::iter::repeat_n(' ', end - line_start));
+    blanked.push_str(&text[end..]);
+    Ok((
+        OutputConfig {
+            dump_every: Some(every),
+        },
+        std::borrow::Cow::Owned(blanked),
+    ))
+}
 
 /// The allowed range of a config field (dotted path), in the words the errors use; `None` for a
 /// field that does not exist.
@@ -199,6 +317,9 @@ pub fn allowed_range(field: &str) -> Option<&'static str> {
         "sleep.force" | "sleep.wake_force" => "a finite number > 0 [m_i g] (wake_force >= force)",
         "sleep.time" => "a finite number > 0 [sqrt(d/g)]",
         "checkpoint_every" => "a finite number >= sample_dt [sqrt(d/g)]",
+        "dump_every" => {
+            "a number, sample_dt <= dump_every <= duration, at most 1e5 frames [sqrt(d/g)]"
+        }
         "unchecked_dt" => "true or false",
         _ => return None,
     })
@@ -275,9 +396,16 @@ fn parse_error(text: &str, path: &Path, field: &str, err: &toml::de::Error) -> D
     let unknown = message.starts_with("unknown field `");
     if unknown {
         // "unknown field `x`, expected one of ..." -> keep the list, it is the allowed range.
+        // At the top level the output settings ([`OUTPUT_KEYS`]) are allowed too.
+        let top_level = field.as_deref().is_some_and(|f| !f.contains('.'));
+        let extra: String = OUTPUT_KEYS
+            .iter()
+            .filter(|_| top_level)
+            .map(|k| format!(", `{k}`"))
+            .collect();
         message = match message.split_once(", expected ") {
             Some((_, rest)) => format!(
-                "unknown field; allowed here: {}",
+                "unknown field; allowed here: {}{extra}",
                 rest.strip_prefix("one of ").unwrap_or(rest)
             ),
             None => "unknown field".to_string(),
@@ -356,17 +484,37 @@ fn default_bin() -> f64 {
 }
 
 impl SceneConfig {
-    /// Parses and validates a config from TOML text; `path` names it in errors.
+    /// Parses and validates a config from TOML text; `path` names it in errors. Output settings
+    /// in the text ([`OutputConfig`]) are checked and left out (see
+    /// [`SceneConfig::from_toml_with_output`]).
     pub fn from_toml(text: &str, path: &Path) -> Result<Self, DemError> {
-        let de = toml::Deserializer::new(text);
-        let cfg: SceneConfig = serde_path_to_error::deserialize(de)
-            .map_err(|e| parse_error(text, path, &e.path().to_string(), e.inner()))?;
-        cfg.validate().map_err(|e| e.in_file(path))?;
-        Ok(cfg)
+        Self::from_toml_with_output(text, path).map(|(cfg, _)| cfg)
     }
 
-    /// Reads and validates a config file (a file that cannot be read is bad input too).
+    /// Parses and validates a scene file's TOML text: the scene and the output settings at its
+    /// top level ([`OutputConfig`], module doc); `path` names it in errors.
+    pub fn from_toml_with_output(
+        text: &str,
+        path: &Path,
+    ) -> Result<(Self, OutputConfig), DemError> {
+        let (output, scene_text) = split_output(text, path)?;
+        let de = toml::Deserializer::new(&scene_text);
+        let cfg: SceneConfig = serde_path_to_error::deserialize(de)
+            .map_err(|e| parse_error(&scene_text, path, &e.path().to_string(), e.inner()))?;
+        cfg.validate().map_err(|e| e.in_file(path))?;
+        output.validate(&cfg).map_err(|e| e.in_file(path))?;
+        Ok((cfg, output))
+    }
+
+    /// Reads and validates a config file (a file that cannot be read is bad input too); output
+    /// settings are checked and left out ([`SceneConfig::load_with_output`] keeps them).
     pub fn load(path: &Path) -> Result<Self, DemError> {
+        Self::load_with_output(path).map(|(cfg, _)| cfg)
+    }
+
+    /// Reads and validates a scene file: the scene and its output settings ([`OutputConfig`]),
+    /// what `sandpile simulate` reads.
+    pub fn load_with_output(path: &Path) -> Result<(Self, OutputConfig), DemError> {
         let bytes = std::fs::read(path).map_err(|e| DemError::Parse {
             path: path.to_path_buf(),
             field: None,
@@ -377,7 +525,7 @@ impl SceneConfig {
             field: None,
             message: format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to()),
         })?;
-        Self::from_toml(&text, path)
+        Self::from_toml_with_output(&text, path)
     }
 
     /// The contact constants in force.

@@ -1,14 +1,22 @@
-//! The contact law of the paper (eqs. 1-5), one function per equation, and the exact solution of
-//! a head-on collision under it.
+//! The contact law of the paper (its eqs. 3-5; eqs. 1-2 are the equations of motion it enters,
+//! [`crate::dem::integrate`]), one function per equation, and the exact solution of a head-on
+//! collision under it. The model in words, with every interpretation we made: `docs/model.md`,
+//! section 2. These scalar functions are the reference; the copies that run in the force loop
+//! for steady contacts are [`crate::dem::force::steady_contact`] and
+//! [`crate::dem::force::steady_wall_contact`] (one contact) and their lane-by-lane loops in
+//! [`crate::dem::lanes`] (`Lanes2d::run_lanes`, `Lanes3d::run_lanes`), whose comments name the
+//! function and equation each line repeats; both are tested bit for bit against these.
 //!
 //! For grains i, j with unit normal `n` from i to j and overlap `X = r_i + r_j - |x_j - x_i|`:
-//! - normal (eq. 1, 3): `F~_n = -k_n X - eta_n n.(v_i - v_j)`, `F_n = min(F~_n, 0)`: never attractive;
-//!   the force on i is `F_n n`.
-//! - tangential (eq. 4, 5): a spring on the tangential displacement Psi, capped by Coulomb's
-//!   `mu |F_n|`. The 2D and 3D rules differ (SPEC.md): in 2D `eta_t = 0` and Psi does not grow while
-//!   the contact slides; in 3D Psi keeps accumulating and a tangential dashpot `eta_t` acts.
+//! - normal (eq. 4, the trial force, and eq. 3, its cut-off): `F~_n = -k_n X - eta_n n.(v_i - v_j)`,
+//!   `F_n = min(F~_n, 0)`: never attractive; the force on i is `F_n n` ([`normal_force`]).
+//! - tangential (eq. 5): a spring on the tangential displacement Psi, capped by Coulomb's
+//!   `mu |F_n|`. The 2D and 3D rules differ (`docs/model.md`, Tangential force (eq. 5)): in 2D
+//!   `eta_t = 0` and Psi does not grow while the contact slides ([`tangential_force_2d`]); in 3D
+//!   Psi takes every step's slip, its length capped at `mu |F_n| / k_t`, and a tangential dashpot
+//!   `eta_t` acts ([`tangential_force_3d`]).
 //!
-//! Signs are the physical ones (SPEC.md): friction on i opposes the slip of i's contact point
+//! Signs are the physical ones (`docs/model.md`, Friction signs): friction on i opposes the slip of i's contact point
 //! relative to j's, `v_slip = (v_i + w_i x r_i n) - (v_j + w_j x (-r_j n))`, tangential part only.
 //! The tests in `tests/physics_2d.rs` prove them (a sphere sliding on a wall ends rolling at 5/7 of
 //! its speed, friction never adds energy).
@@ -79,7 +87,7 @@ impl ContactParams {
     }
 }
 
-/// Eq. 1 and 3: the normal force F_n [m g] on grain i along n (from i to j), for overlap
+/// Eqs. 4 and 3: the normal force F_n [m g] on grain i along n (from i to j), for overlap
 /// `overlap` [d] and approach rate `v_n = n.(v_i - v_j)` [sqrt(g d)]. Never positive (no
 /// attraction): a negative value pushes i away from j.
 #[inline(always)]
@@ -92,7 +100,7 @@ pub fn normal_force(p: &ContactParams, overlap: f64, v_n: f64) -> f64 {
     }
 }
 
-/// The 2D tangential rule (eq. 4, 5 with eta_t = 0): `psi` is the tangential displacement [d]
+/// The 2D tangential rule (eq. 5 with eta_t = 0): `psi` is the tangential displacement [d]
 /// along t = e_z x n, `v_t` the slip velocity along t [sqrt(g d)], `f_n_abs = |F_n|` [m g].
 /// Returns the tangential force on i along t [m g].
 ///
@@ -101,7 +109,7 @@ pub fn normal_force(p: &ContactParams, overlap: f64, v_n: f64) -> f64 {
 /// `mu |F_n|` against the trial force and psi does not grow (the paper's 2D rule). If the bound has
 /// fallen below the spring's own force `k_t |psi|` (F_n dropped), psi is cut back to the bound:
 /// without that, a spring holding more than friction can transmit would later push the grain along
-/// its slip, adding energy (SPEC.md: "friction must never add energy").
+/// its slip, adding energy (`docs/model.md`, Friction signs: friction never adds energy).
 #[inline(always)]
 pub fn tangential_force_2d(
     p: &ContactParams,
@@ -128,7 +136,7 @@ pub fn tangential_force_2d(
     }
 }
 
-/// The tangent basis (t_1, t_2) of SPEC.md for a unit normal n = (sin a cos b, sin a sin b, cos a):
+/// The tangent basis (t_1, t_2) of `docs/model.md` (Tangent basis) for a unit normal n = (sin a cos b, sin a sin b, cos a):
 /// t_1 = (cos a cos b, cos a sin b, -sin a), t_2 = (-sin b, cos b, 0), computed without angles.
 /// At the poles (n = +-e_z, where b is undefined) b = 0 is used. The basis is only a way of
 /// *reading* Psi ([`psi_components`]): near the poles it spins about n as fast as b turns, so the
@@ -177,7 +185,7 @@ pub fn transport_psi(psi: Vec3, n: Vec3, twist: f64) -> Vec3 {
     proj * (len2 / p2).sqrt()
 }
 
-/// The 3D tangential rule (eq. 4, 5 with eta_t > 0), as implemented: Psi [d] is stored as a vector
+/// The 3D tangential rule (eq. 5 with eta_t > 0), as implemented: Psi [d] is stored as a vector
 /// in the contact plane (its (t_1, t_2) components are [`psi_components`]); `v_t` is the slip
 /// velocity's tangential part [sqrt(g d)], `spin_sum` the sum of the two bodies' angular velocities
 /// [sqrt(g/d)] (the wall's is zero), `f_n_abs = |F_n|` [m g]. Returns the tangential force on i
@@ -276,7 +284,7 @@ fn surely_below(a2: f64, b2: f64) -> bool {
     a2 > 1e-280 && b2 < 1e280 && a2 < b2 * (1.0 - 1e-12)
 }
 
-/// The exact head-on collision under eq. 1 with the no-attraction cutoff, for reduced mass
+/// The exact head-on collision under eq. 4 with the no-attraction cut-off of eq. 3, for reduced mass
 /// `m_eff` [m]: the ODE `m_eff X'' = -(k_n X + eta_n X')` while `k_n X + eta_n X' > 0`, from
 /// X(0) = 0, X'(0) = v0. Linear, so every result below is independent of v0.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -354,7 +362,7 @@ mod tests {
         assert!(normal_force(&p, 0.0, 1.0) < 0.0);
     }
 
-    /// The closed forms agree with the values quoted in SPEC.md and the issues (4 digits), and with
+    /// The closed forms agree with the values in `docs/model.md` (Restitution, 4 digits), and with
     /// a brute-force RK4 integration of the same ODE (1e-7).
     #[test]
     fn exact_collision_matches_reference_values_and_rk4() {
@@ -386,7 +394,7 @@ mod tests {
         }
     }
 
-    /// The (t_1, t_2, n) basis of SPEC.md is orthonormal and right-handed (t_1 x t_2 = n).
+    /// The (t_1, t_2, n) basis of `docs/model.md` (Tangent basis) is orthonormal and right-handed (t_1 x t_2 = n).
     #[test]
     fn tangent_basis_is_orthonormal() {
         for &(a, b) in &[

@@ -1,7 +1,7 @@
 //! The grains of a scene, stored as a structure of arrays.
 //!
 //! Every grain is a sphere of diameter d_i (mobile grains: uniform in (0.8, 1) d), mass
-//! m_i = d_i^3 [m] and moment of inertia I_i = 2 m_i r_i^2 / 5 (SPEC.md, Grains). Fixed grains
+//! m_i = d_i^3 [m] and moment of inertia I_i = 2 m_i r_i^2 / 5 (`docs/model.md`, Grains). Fixed grains
 //! (the 2D table, the 3D rim) live in the same arrays with zero inverse mass and inertia, so the
 //! contact loop treats every pair alike. Each grain carries a stable `id`, which identifies it in
 //! contact histories across neighbour-list rebuilds, removals and reordering.

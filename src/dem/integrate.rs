@@ -3,8 +3,8 @@
 //!
 //! Plain velocity Verlet is second order for forces that depend on positions only. The contact law
 //! has dashpots and a slip-driven tangential spring, which depend on velocities; LAMMPS feeds them
-//! the half-step velocity, which makes the restitution first order in dt (SPEC.md notes +0.5% at
-//! dt = 2e-4). Here each step is
+//! the half-step velocity, which makes the restitution first order in dt (`docs/model.md`, Time step:
+//! of order 0.5% at dt = 2e-4). Here each step is
 //!
 //! 1. `v_half = v + a dt/2`, `x += v_half dt` (the same for spins, without orientation: spheres);
 //! 2. the predicted velocity `v_pred = v_half + a dt/2 = v + a dt`, an O(dt^2) estimate of

@@ -7,7 +7,7 @@
 //! contact at a time).
 //!
 //! Every lane does exactly the IEEE operations of the scalar path
-//! ([`crate::dem::force::steady_contact`]: the unit normal, the slip velocity, eq. 1-5 with the 2D
+//! ([`crate::dem::force::steady_contact`]: the unit normal, the slip velocity, eqs. 3-5 with the 2D
 //! or 3D tangential rule of [`crate::dem::contact`]; for a 3D wall contact
 //! [`crate::dem::force::steady_wall_contact`], which starts from the normal and slip), in the same order
 //! and with the same roundings; the branches become selects, both sides computed. Packed and
@@ -386,7 +386,7 @@ impl LaneLoop for Lanes2d {
                 // contact: v_n = v_rel . n (Linear::dot starts from 0.0), v_t = v_rel - n v_n.
                 let v_n = 0.0 + vrx * nx + vry * ny;
                 let (vtx, vty) = (vrx - nx * v_n, vry - ny * v_n);
-                // normal_force: min(-k_n X - eta_n v_n, 0).
+                // normal_force (eqs. 4, 3): min(-k_n X - eta_n v_n, 0).
                 let f = neg_k_n * overlap - eta_n * v_n;
                 let f_n = if f < 0.0 { f } else { 0.0 };
                 // D2::tangential: t = (-n_y, n_x), the slip along t.
@@ -404,7 +404,7 @@ impl LaneLoop for Lanes2d {
         let (fx, fy, ncf) = (&mut self.fx[..n], &mut self.fy[..n], &mut self.ncf[..n]);
         for l in 0..n {
             let (nx, ny, f_n) = (nx[l], ny[l], f_n[l]);
-            // tangential_force_2d.
+            // tangential_force_2d (eq. 5, eta_t = 0).
             let psi_old = psi[l];
             let trial_psi = psi_old + v_t[l] * dt;
             let trial = neg_k_t * trial_psi;
@@ -773,7 +773,8 @@ impl LaneLoop for Lanes3d {
                 psx[l] = if advance { sx } else { px };
                 psy[l] = if advance { sy } else { py };
                 psz[l] = if advance { sz } else { pz };
-                // tangential_force_3d, 4: F~_t = -k_t Psi - eta_t v_t (capped in the next loop).
+                // tangential_force_3d, 4 (eq. 5): F~_t = -k_t Psi - eta_t v_t (capped in the next
+                // loop).
                 (gx[l], gy[l], gz[l]) = (
                     sx * neg_k_t - vtx[l] * eta_t,
                     sy * neg_k_t - vty[l] * eta_t,

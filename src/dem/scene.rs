@@ -1,5 +1,5 @@
 //! Scenes: the table, the feeder, the removal of grains that fall off, and the preparation of an
-//! initial pile (SPEC.md, Scene).
+//! initial pile (`docs/model.md`, Units and scene).
 //!
 //! - 2D table: `round(w)` fixed grains of diameter 1 touching side by side along the x axis,
 //!   centred on the origin (centres at y = 0; the table's top is y = 0.5).

@@ -1,6 +1,6 @@
 //! Flat walls: a plane (optionally only a disc of it) that acts on grains like an infinitely
-//! heavy, fixed grain under the same contact law (SPEC.md, Contact law: "Walls ... use the same
-//! law"). Used by the physics tests and by the 3D table.
+//! heavy, fixed grain under the same contact law (`docs/model.md`, Walls and the
+//! table). Used by the physics tests and by the 3D table.
 
 use super::dim::{Dim, Linear};
 use serde::{Deserialize, Serialize};

@@ -13,8 +13,9 @@
 //!   [--with-deps] [--shard I/N] [--no-progress]` runs one experiment. The default output
 //!   directory is `<reports root>/<profile>/<name>/`, where the reports root is
 //!   `$SANDPILE_REPORTS_DIR` or else `<crate dir>/reports` (see [`reports_root`]); experiments it
-//!   depends on are read from sibling directories. `--with-deps` first runs every dependency
-//!   whose output is missing, modified or made with another config.
+//!   depends on are read from sibling directories (`--deps-dir DIR`: from `DIR/<dependency>`).
+//!   `--with-deps` first runs every dependency whose output is missing, modified or made with
+//!   another config, into the directory it is read from.
 //! - `sandpile list` prints the experiments with their make targets and whether each has a
 //!   complete run at the profile.
 //! - `sandpile verify DIR` re-hashes the files of one experiment directory, or of every
@@ -114,6 +115,11 @@ pub struct RunArgs {
     /// directory (`sandpile plan` passes it to shards, whose directories are elsewhere).
     #[arg(long, value_name = "DIR")]
     pub deps_dir: Option<PathBuf>,
+    /// Read the experiment's config from FILE (a copy of experiments/NAME.toml, edited; the same
+    /// schema) instead of experiments/NAME.toml; recorded in the manifest. Needs --out, so that a
+    /// variation never overwrites the standard run. Dependencies keep their own configs.
+    #[arg(long, value_name = "FILE", requires = "out")]
+    pub config: Option<PathBuf>,
 }
 
 /// The output format of `sandpile plan`.
@@ -231,6 +237,8 @@ pub fn run(args: &RunArgs, registry: &Registry) -> Result<Vec<Manifest>> {
         .parent()
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from("."));
+    // Where the experiment reads its dependencies, and so where `--with-deps` runs them.
+    let deps_root = args.deps_dir.clone().unwrap_or_else(|| parent.clone());
     let mut manifests = Vec::new();
     let order = if args.with_deps {
         registry.dependency_order(exp.name())?
@@ -242,7 +250,7 @@ pub fn run(args: &RunArgs, registry: &Registry) -> Result<Vec<Manifest>> {
         let dir = if is_target {
             out.clone()
         } else {
-            parent.join(e.name())
+            deps_root.join(e.name())
         };
         if !is_target && dir.is_dir() {
             // Looked at under a shared lock: a run of the dependency elsewhere is waited for,
@@ -258,7 +266,10 @@ pub fn run(args: &RunArgs, registry: &Registry) -> Result<Vec<Manifest>> {
         opts.shard = args.shard;
         opts.reuse_if_current = !is_target;
         opts.progress = !args.no_progress;
-        opts.deps_dir = Some(args.deps_dir.clone().unwrap_or_else(|| parent.clone()));
+        opts.deps_dir = Some(deps_root.clone());
+        if is_target {
+            opts.config_file.clone_from(&args.config);
+        }
         if args.profile == Profile::Paper && args.shard.is_none() {
             print_estimate(e, &opts);
         }

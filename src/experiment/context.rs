@@ -390,11 +390,6 @@ impl RunContext {
         eprintln!("[{}] {}", self.setup.experiment, message.as_ref());
     }
 
-    /// The path of a task's cache file.
-    pub fn task_cache_path(&self, key: &str) -> PathBuf {
-        self.setup.out_dir.join(TASKS_DIR).join(task_file_name(key))
-    }
-
     /// Runs `tasks` in parallel on the run's pool; returns their tables in task order. Each
     /// table is cached in `tasks/<key>.csv`; a task whose cache exists is read back instead of
     /// recomputed. See the module documentation. Keys must be unique over the whole run.

@@ -90,11 +90,16 @@ pub enum ExperimentError {
         known: String,
     },
 
-    /// An experiment reads the outputs of another that has not been run (or not completed).
+    /// An experiment reads the outputs of another that has not been run (or not completed). The
+    /// message says how to get them where they are read: `--with-deps`, or a run of the
+    /// dependency into that directory, or `--deps-dir` pointing at one done elsewhere.
     #[error(
         "experiment `{experiment}` needs `{path}` from `{dependency}` (profile {profile}), \
-         which is missing or incomplete: {reason}. Run `sandpile run {dependency} --profile \
-         {profile}` (or its make target) first"
+         which is missing or incomplete: {reason}. Add `--with-deps` to this command to run \
+         `{dependency}` first, or run `sandpile run {dependency} --profile {profile} --out {}` \
+         (where it is read from), or point `--deps-dir DIR` at the folder holding a complete \
+         `{dependency}` run (read from DIR/{dependency})",
+        dependency_dir(.path, .dependency).display()
     )]
     MissingDependency {
         /// The experiment that reads.
@@ -209,6 +214,17 @@ impl ExperimentError {
             _ => 1,
         }
     }
+}
+
+/// The directory of dependency `dependency` that `path` (a file looked for in it) lies in: its
+/// nearest ancestor named after the dependency (dependencies are read from
+/// `<deps dir>/<name>/`), else its parent.
+fn dependency_dir<'a>(path: &'a std::path::Path, dependency: &str) -> &'a std::path::Path {
+    path.ancestors()
+        .skip(1)
+        .find(|a| a.file_name().is_some_and(|n| n == dependency))
+        .or_else(|| path.parent())
+        .unwrap_or(path)
 }
 
 /// Shorthand for results of this module.

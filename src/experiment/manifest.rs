@@ -11,7 +11,6 @@
 
 use std::fmt;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use serde::{Deserialize, Serialize};
 
@@ -70,9 +69,11 @@ pub struct Manifest {
     pub profile: Profile,
     /// The `sandpile` package version (`CARGO_PKG_VERSION`).
     pub package_version: String,
-    /// `git rev-parse HEAD` in the crate directory; `None` outside a repository or without git.
+    /// The commit the binary was built from (embedded at build time); `None` if built outside a
+    /// repository or without git.
     pub git_commit: Option<String>,
-    /// Whether tracked files other than `reports/` differ from `HEAD`; `None` if unknown.
+    /// Whether, at build time, tracked files other than `reports/` differed from that commit;
+    /// `None` if unknown.
     pub git_dirty: Option<bool>,
     /// The config file as given to the loader.
     pub config_file: String,
@@ -205,37 +206,20 @@ pub fn list_files(dir: &Path) -> Result<Vec<String>> {
     Ok(out)
 }
 
-/// The git commit and dirty flag of the repository holding `dir`; `(None, None)` without one.
-/// Changes under `reports/` do not count as dirty: runs write there.
-pub fn git_info(dir: &Path) -> (Option<String>, Option<bool>) {
-    let run = |args: &[&str]| -> Option<String> {
-        let out = Command::new("git")
-            .arg("-C")
-            .arg(dir)
-            .args(args)
-            .output()
-            .ok()?;
-        if out.status.success() {
-            Some(String::from_utf8_lossy(&out.stdout).trim().to_string())
-        } else {
-            None
-        }
+/// The git commit and dirty flag of the source tree this binary was built from, embedded by
+/// `build.rs` (`build/git_info.rs`): `(None, None)` if it was built outside a repository or
+/// without git. Changes under `reports/` do not count as dirty: runs write there.
+pub fn build_git_info() -> (Option<String>, Option<bool>) {
+    let commit = Some(env!("SANDPILE_GIT_COMMIT")).filter(|c| !c.is_empty());
+    let dirty = match env!("SANDPILE_GIT_DIRTY") {
+        "true" => Some(true),
+        "false" => Some(false),
+        _ => None,
     };
-    let Some(commit) = run(&["rev-parse", "HEAD"]) else {
-        return (None, None);
-    };
-    let dirty = run(&[
-        "status",
-        "--porcelain",
-        "--untracked-files=no",
-        "--",
-        // From the repository's top, whatever folder `dir` is (an output folder lies under
-        // reports/, which a pathspec relative to it would leave as the only place looked at).
-        ":(top)",
-        ":(top,exclude)reports",
-    ])
-    .map(|s| !s.is_empty());
-    (Some(commit), dirty)
+    (
+        commit.map(str::to_string),
+        dirty.filter(|_| commit.is_some()),
+    )
 }
 
 /// True if a relative path names a hidden file or lies in a hidden folder (a component beginning
@@ -366,6 +350,14 @@ pub fn verify(dir: &Path) -> Result<VerifyReport> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::process::Command;
+
+    /// The build script's reader, tested here on a repository of its own.
+    mod build_git {
+        #![allow(dead_code)]
+        include!(concat!(env!("CARGO_MANIFEST_DIR"), "/build/git_info.rs"));
+    }
+    use build_git::{git_info, git_watch_paths};
 
     fn sample(files: Vec<FileRecord>) -> Manifest {
         Manifest {
@@ -505,6 +497,28 @@ mod tests {
         );
         std::fs::write(repo.join("code.rs"), "b").unwrap();
         assert_eq!(git_info(&out).1, Some(true), "a changed source file is");
+        let watched = git_watch_paths(&out);
+        assert!(
+            watched.iter().any(|p| p.ends_with(".git/HEAD"))
+                && watched.iter().any(|p| p.ends_with(".git/index")),
+            "{watched:?}"
+        );
         let _ = std::fs::remove_dir_all(&repo);
+    }
+
+    /// The binary's embedded provenance is the build-time commit: a 40-hex-digit id with a
+    /// known dirty flag inside a checkout, neither outside one.
+    #[test]
+    fn build_time_commit_is_embedded() {
+        match build_git_info() {
+            (Some(c), dirty) => {
+                assert!(
+                    c.len() == 40 && c.bytes().all(|b| b.is_ascii_hexdigit()),
+                    "{c}"
+                );
+                assert!(dirty.is_some());
+            }
+            (None, dirty) => assert_eq!(dirty, None),
+        }
     }
 }

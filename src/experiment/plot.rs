@@ -24,7 +24,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::error::{ExperimentError, Result};
-use super::result::format_number;
+use super::result::{format_number, value_with_error};
 
 /// The series colours, in order (colour-blind-friendly Tableau-like palette).
 pub const PALETTE: [(u8, u8, u8); 8] = [
@@ -163,7 +163,7 @@ pub struct SpectrumPlot {
     pub title: String,
     /// x axis; default label `f [1/sqrt(d/g)]`, log scale.
     pub x: Axis,
-    /// y axis; default label `S(f)`, log scale.
+    /// y axis; default label `S(f) [d² per frequency bin]` (a spectrum of x_top), log scale.
     pub y: Axis,
     /// The spectra.
     pub curves: Vec<SpectrumCurve>,
@@ -178,7 +178,7 @@ impl Default for SpectrumPlot {
         SpectrumPlot {
             title: String::new(),
             x: Axis::log("f [1/sqrt(d/g)]"),
-            y: Axis::log("S(f)"),
+            y: Axis::log("S(f) [d² per frequency bin]"),
             curves: Vec::new(),
             references: Vec::new(),
             size: DEFAULT_SIZE,
@@ -186,7 +186,9 @@ impl Default for SpectrumPlot {
     }
 }
 
-/// Draws a [`SpectrumPlot`] (both axes are drawn logarithmic whatever their `scale`).
+/// Draws a [`SpectrumPlot`] (both axes are drawn logarithmic whatever their `scale`). The
+/// legend sits to the right of the axes, never over the data; a shifted curve's entry says its
+/// factor (`T = 2, S(f) × 10⁻¹`) and a fitted one its exponent with a two-digit error.
 pub fn spectrum_svg(plot: &SpectrumPlot) -> Result<String> {
     let xs = Scale::Log;
     let ys = Scale::Log;
@@ -210,32 +212,45 @@ pub fn spectrum_svg(plot: &SpectrumPlot) -> Result<String> {
         plot: title.clone(),
         message: e,
     };
+
+    // The legend first: its width sets the canvas's.
+    let mut legend = Legend::default();
+    for (i, (c, (_, shift))) in plot.curves.iter().zip(&curves_disp).enumerate() {
+        let mut label = c.label.clone();
+        if (*shift - 1.0).abs() > 1e-12 {
+            label.push_str(&format!(", S(f) × {}", format_factor(*shift)));
+        }
+        if let Some(fit) = &c.fit {
+            label.push_str(&format!(
+                " (α = {})",
+                value_with_error(fit.alpha, fit.alpha_err)
+            ));
+        }
+        legend.push(label, Glyph::Line(colour(i)));
+    }
+    let mut refs = Vec::new();
+    for r in &plot.references {
+        if !(r.f_anchor > 0.0 && r.s_anchor > 0.0) {
+            continue;
+        }
+        let (la, ls) = (r.f_anchor.log10(), r.s_anchor.log10());
+        if let Some(seg) = line_in_frame(&frame, r.f_lo, r.f_hi, |lf| ls + r.slope * (lf - la)) {
+            legend.push(r.label.clone(), Glyph::Dashed(refs.len()));
+            refs.push(seg);
+        }
+    }
+
     let mut buf = String::new();
     {
-        let root = SVGBackend::with_string(&mut buf, plot.size).into_drawing_area();
+        let (root, side) = canvas(&mut buf, plot.size, &legend);
         root.fill(&WHITE).map_err(|e| perr(e.to_string()))?;
         let mut chart = build_chart(&root, &plot.title, &frame).map_err(&perr)?;
         draw_mesh(&mut chart, &frame, &plot.x.label, &plot.y.label).map_err(&perr)?;
         let width = plot_width(plot.size);
-        let mut legend_pts = Vec::new();
-        let mut legend_entries = Vec::new();
         for (i, (c, (pts, shift))) in plot.curves.iter().zip(&curves_disp).enumerate() {
             let col = colour(i);
             let runs = display_runs(&frame, pts, width);
-            legend_pts.extend(runs.iter().flatten().copied());
-            let mut label = c.label.clone();
-            if (*shift - 1.0).abs() > 1e-12 {
-                label.push_str(&format!(" ×{}", format_factor(*shift)));
-            }
-            if let Some(fit) = &c.fit {
-                label.push_str(&format!(" (α = {}", format_number(fit.alpha)));
-                if let Some(e) = fit.alpha_err {
-                    label.push_str(&format!(" ± {}", format_number(e)));
-                }
-                label.push(')');
-            }
-            legend_entries.push(label.clone());
-            draw_runs(&mut chart, runs, col.stroke_width(1), Some(label)).map_err(&perr)?;
+            draw_runs(&mut chart, runs, col.stroke_width(1)).map_err(&perr)?;
             if let Some(fit) = &c.fit {
                 let ls = shift.log10();
                 let seg = line_in_frame(&frame, fit.f_lo, fit.f_hi, |lf| {
@@ -249,30 +264,10 @@ pub fn spectrum_svg(plot: &SpectrumPlot) -> Result<String> {
                 }
             }
         }
-        for r in &plot.references {
-            if !(r.f_anchor > 0.0 && r.s_anchor > 0.0) {
-                continue;
-            }
-            let (la, ls) = (r.f_anchor.log10(), r.s_anchor.log10());
-            if let Some((a, b)) =
-                line_in_frame(&frame, r.f_lo, r.f_hi, |lf| ls + r.slope * (lf - la))
-            {
-                let style = RGBColor(60, 60, 60).stroke_width(2);
-                chart
-                    .draw_series(DashedLineSeries::new(vec![a, b], 8, 5, style))
-                    .map_err(|e| perr(e.to_string()))?
-                    .label(r.label.clone())
-                    .legend(move |(x, y)| {
-                        EmptyElement::at((x, y))
-                            + PathElement::new(vec![(0, 0), (7, 0)], style)
-                            + PathElement::new(vec![(11, 0), (18, 0)], style)
-                    });
-                legend_entries.push(r.label.clone());
-                legend_pts.push(a);
-                legend_pts.push(b);
-            }
+        for (k, &(a, b)) in refs.iter().enumerate() {
+            draw_dashed(&mut chart, vec![a, b], k).map_err(&perr)?;
         }
-        draw_legend(&mut chart, &frame, &legend_pts, &legend_entries, plot.size).map_err(&perr)?;
+        legend.draw(&side, &chart).map_err(&perr)?;
         root.present().map_err(|e| perr(e.to_string()))?;
     }
     Ok(buf)
@@ -373,22 +368,30 @@ pub fn time_series_svg(plot: &TimeSeriesPlot) -> Result<String> {
         plot: title.clone(),
         message: e,
     };
+
+    // The legend first (its width sets the canvas's): shaded intervals, one colour per distinct
+    // label; reference lines; the series.
+    let mut legend = Legend::default();
+    let mut labels: Vec<&str> = Vec::new();
+    for iv in &plot.intervals {
+        if !labels.contains(&iv.label.as_str()) {
+            labels.push(&iv.label);
+        }
+    }
+    for (li, label) in labels.iter().enumerate() {
+        let (r, g, b) = SHADES[li % SHADES.len()];
+        legend.push(label.to_string(), Glyph::Fill(RGBColor(r, g, b)));
+    }
+    let h_lines = legend.h_lines(&plot.h_lines, &frame);
+    for (i, s) in plot.series.iter().enumerate() {
+        legend.push(s.label.clone(), Glyph::Line(colour(i)));
+    }
+
     let mut buf = String::new();
     {
-        let root = SVGBackend::with_string(&mut buf, plot.size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| perr(e.to_string()))?;
+        let (root, side) = canvas(&mut buf, plot.size, &legend);
         let mut chart = build_chart(&root, &plot.title, &frame).map_err(&perr)?;
         draw_mesh(&mut chart, &frame, &plot.x.label, &plot.y.label).map_err(&perr)?;
-        let mut legend_entries = Vec::new();
-        let mut legend_pts = Vec::new();
-
-        // Shaded intervals, one colour per distinct label.
-        let mut labels: Vec<&str> = Vec::new();
-        for iv in &plot.intervals {
-            if !labels.contains(&iv.label.as_str()) {
-                labels.push(&iv.label);
-            }
-        }
         for (li, label) in labels.iter().enumerate() {
             let (r, g, b) = SHADES[li % SHADES.len()];
             let fill = RGBColor(r, g, b).mix(0.2).filled();
@@ -402,52 +405,18 @@ pub fn time_series_svg(plot: &TimeSeriesPlot) -> Result<String> {
                     (b > a).then(|| Rectangle::new([(a, frame.y.lo), (b, frame.y.hi)], fill))
                 })
                 .collect();
-            let legend_fill = RGBColor(r, g, b).mix(0.35).filled();
-            chart
-                .draw_series(rects)
-                .map_err(|e| perr(e.to_string()))?
-                .label(label.to_string())
-                .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], legend_fill));
-            legend_entries.push(label.to_string());
+            chart.draw_series(rects).map_err(|e| perr(e.to_string()))?;
         }
-
-        for h in &plot.h_lines {
-            if let Some(y) = frame.y.fwd(h.y) {
-                let style = RGBColor(90, 90, 90).stroke_width(1);
-                let s = chart
-                    .draw_series(DashedLineSeries::new(
-                        vec![(frame.x.lo, y), (frame.x.hi, y)],
-                        6,
-                        4,
-                        style,
-                    ))
-                    .map_err(|e| perr(e.to_string()))?;
-                if let Some(l) = &h.label {
-                    s.label(l.clone()).legend(move |(x, y)| {
-                        EmptyElement::at((x, y))
-                            + PathElement::new(vec![(0, 0), (7, 0)], style)
-                            + PathElement::new(vec![(11, 0), (18, 0)], style)
-                    });
-                    legend_entries.push(l.clone());
-                }
-            }
+        for &(y, k) in &h_lines {
+            draw_dashed(&mut chart, vec![(frame.x.lo, y), (frame.x.hi, y)], k).map_err(&perr)?;
         }
-
         let width = plot_width(plot.size);
         for (i, s) in plot.series.iter().enumerate() {
             let pts: Vec<(f64, f64)> = s.x.iter().copied().zip(s.y.iter().copied()).collect();
             let runs = display_runs(&frame, &pts, width);
-            legend_pts.extend(runs.iter().flatten().copied());
-            draw_runs(
-                &mut chart,
-                runs,
-                colour(i).stroke_width(1),
-                Some(s.label.clone()),
-            )
-            .map_err(&perr)?;
-            legend_entries.push(s.label.clone());
+            draw_runs(&mut chart, runs, colour(i).stroke_width(1)).map_err(&perr)?;
         }
-        draw_legend(&mut chart, &frame, &legend_pts, &legend_entries, plot.size).map_err(&perr)?;
+        legend.draw(&side, &chart).map_err(&perr)?;
         root.present().map_err(|e| perr(e.to_string()))?;
     }
     Ok(buf)
@@ -762,14 +731,16 @@ pub fn scatter_svg(plot: &ScatterPlot) -> Result<String> {
         plot.y.range,
     );
     let frame = Frame::new(xs, xr, ys, yr);
+    let mut legend = Legend::default();
+    for (gi, g) in plot.groups.iter().enumerate() {
+        legend.push(g.label.clone(), Glyph::Marker(gi, colour(gi)));
+    }
+    let h_lines = legend.h_lines(&plot.h_lines, &frame);
     let mut buf = String::new();
     {
-        let root = SVGBackend::with_string(&mut buf, plot.size).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| perr(e.to_string()))?;
+        let (root, side) = canvas(&mut buf, plot.size, &legend);
         let mut chart = build_chart(&root, &plot.title, &frame).map_err(&perr)?;
         draw_mesh(&mut chart, &frame, &plot.x.label, &plot.y.label).map_err(&perr)?;
-        let mut legend_entries = Vec::new();
-        let mut legend_pts = Vec::new();
         for (gi, g) in plot.groups.iter().enumerate() {
             let col = colour(gi);
             let mut pts: Vec<Marker> = Vec::new();
@@ -789,7 +760,6 @@ pub fn scatter_svg(plot: &ScatterPlot) -> Result<String> {
                 pts.push((x, y, bar));
             }
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
-            legend_pts.extend(pts.iter().map(|p| (p.0, p.1)));
             let bars: Vec<_> = pts
                 .iter()
                 .filter_map(|&(x, y, bar)| {
@@ -805,31 +775,13 @@ pub fn scatter_svg(plot: &ScatterPlot) -> Result<String> {
                     ))
                     .map_err(|e| perr(e.to_string()))?;
             }
-            draw_markers(&mut chart, gi, col, &pts, &g.label).map_err(&perr)?;
-            legend_entries.push(g.label.clone());
+            let centres: Vec<(f64, f64)> = pts.iter().map(|p| (p.0, p.1)).collect();
+            draw_markers(&mut chart, gi, col, &centres).map_err(&perr)?;
         }
-        for h in &plot.h_lines {
-            if let Some(y) = frame.y.fwd(h.y) {
-                let style = RGBColor(110, 110, 110).stroke_width(1);
-                let s = chart
-                    .draw_series(DashedLineSeries::new(
-                        vec![(frame.x.lo, y), (frame.x.hi, y)],
-                        6,
-                        4,
-                        style,
-                    ))
-                    .map_err(|e| perr(e.to_string()))?;
-                if let Some(l) = &h.label {
-                    s.label(l.clone()).legend(move |(x, y)| {
-                        EmptyElement::at((x, y))
-                            + PathElement::new(vec![(0, 0), (7, 0)], style)
-                            + PathElement::new(vec![(11, 0), (18, 0)], style)
-                    });
-                    legend_entries.push(l.clone());
-                }
-            }
+        for &(y, k) in &h_lines {
+            draw_dashed(&mut chart, vec![(frame.x.lo, y), (frame.x.hi, y)], k).map_err(&perr)?;
         }
-        draw_legend(&mut chart, &frame, &legend_pts, &legend_entries, plot.size).map_err(&perr)?;
+        legend.draw(&side, &chart).map_err(&perr)?;
         root.present().map_err(|e| perr(e.to_string()))?;
     }
     Ok(buf)
@@ -876,51 +828,55 @@ impl Ranged for Ticked {
     }
 }
 
+/// Draws scatter group `group`'s markers at `centres`: circles, triangles, squares, diamonds,
+/// then again ([`legend_marker`] draws the same shape in the legend).
 fn draw_markers<'a, 'b: 'a>(
     chart: &mut Chart<'a, 'b>,
     group: usize,
     col: RGBColor,
-    pts: &[Marker],
-    label: &str,
+    centres: &[(f64, f64)],
 ) -> std::result::Result<(), String> {
     let fill = col.filled();
     let e = |e: DrawingAreaErrorKind<_>| e.to_string();
-    let xy = pts.iter().map(|p| (p.0, p.1));
+    let xy = centres.iter().copied();
     match group % 4 {
-        0 => {
-            chart
-                .draw_series(xy.map(|c| Circle::new(c, 5, fill)))
-                .map_err(e)?
-                .label(label)
-                .legend(move |(x, y)| Circle::new((x + 10, y), 5, fill));
-        }
-        1 => {
-            chart
-                .draw_series(xy.map(|c| TriangleMarker::new(c, 6, fill)))
-                .map_err(e)?
-                .label(label)
-                .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 6, fill));
-        }
-        2 => {
-            chart
-                .draw_series(
-                    xy.map(|c| EmptyElement::at(c) + Rectangle::new([(-4, -4), (4, 4)], fill)),
-                )
-                .map_err(e)?
-                .label(label)
-                .legend(move |(x, y)| Rectangle::new([(x + 6, y - 4), (x + 14, y + 4)], fill));
-        }
-        _ => {
-            let diamond =
-                |fill: ShapeStyle| Polygon::new(vec![(0, -6), (6, 0), (0, 6), (-6, 0)], fill);
-            chart
-                .draw_series(xy.map(|c| EmptyElement::at(c) + diamond(fill)))
-                .map_err(e)?
-                .label(label)
-                .legend(move |(x, y)| EmptyElement::at((x + 10, y)) + diamond(fill));
-        }
+        0 => chart
+            .draw_series(xy.map(|c| Circle::new(c, 5, fill)))
+            .map(drop),
+        1 => chart
+            .draw_series(xy.map(|c| TriangleMarker::new(c, 6, fill)))
+            .map(drop),
+        2 => chart
+            .draw_series(xy.map(|c| EmptyElement::at(c) + Rectangle::new([(-4, -4), (4, 4)], fill)))
+            .map(drop),
+        _ => chart
+            .draw_series(xy.map(|c| EmptyElement::at(c) + diamond(fill)))
+            .map(drop),
     }
-    Ok(())
+    .map_err(e)
+}
+
+/// The diamond marker, in pixels about its centre.
+fn diamond(fill: ShapeStyle) -> Polygon<(i32, i32)> {
+    Polygon::new(vec![(0, -6), (6, 0), (0, 6), (-6, 0)], fill)
+}
+
+/// Group `group`'s marker in the legend, centred at pixel `at`.
+fn legend_marker(
+    area: &DrawingArea<SVGBackend<'_>, Shift>,
+    group: usize,
+    col: RGBColor,
+    at: (i32, i32),
+) -> std::result::Result<(), String> {
+    let fill = col.filled();
+    let (x, y) = at;
+    match group % 4 {
+        0 => area.draw(&Circle::new(at, 5, fill)),
+        1 => area.draw(&TriangleMarker::new(at, 6, fill)),
+        2 => area.draw(&Rectangle::new([(x - 4, y - 4), (x + 4, y + 4)], fill)),
+        _ => area.draw(&(EmptyElement::at(at) + diamond(fill))),
+    }
+    .map_err(|e| e.to_string())
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -990,10 +946,6 @@ impl Frame {
                 hi: yr.1,
             },
         }
-    }
-
-    fn contains(&self, p: (f64, f64)) -> bool {
-        p.0 >= self.x.lo && p.0 <= self.x.hi && p.1 >= self.y.lo && p.1 <= self.y.hi
     }
 }
 
@@ -1294,34 +1246,17 @@ fn draw_runs<'a, 'b: 'a>(
     chart: &mut Chart<'a, 'b>,
     runs: Vec<Vec<(f64, f64)>>,
     style: ShapeStyle,
-    label: Option<String>,
 ) -> std::result::Result<(), String> {
-    let mut label = label;
     for run in runs {
-        let s = if run.len() == 1 {
+        if run.len() == 1 {
             chart
                 .draw_series(std::iter::once(Circle::new(run[0], 1, style.filled())))
-                .map_err(|e| e.to_string())?
+                .map_err(|e| e.to_string())?;
         } else {
             chart
                 .draw_series(LineSeries::new(run, style))
-                .map_err(|e| e.to_string())?
-        };
-        if let Some(l) = label.take() {
-            s.label(l).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], style.stroke_width(2))
-            });
+                .map_err(|e| e.to_string())?;
         }
-    }
-    if let Some(l) = label {
-        // A curve with nothing drawable still gets its legend entry.
-        chart
-            .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
-            .map_err(|e| e.to_string())?
-            .label(l)
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], style.stroke_width(2))
-            });
     }
     Ok(())
 }
@@ -1379,62 +1314,168 @@ fn darken(c: RGBColor) -> RGBColor {
     )
 }
 
-/// Places the legend in the corner with the fewest data points.
-fn draw_legend<'a, 'b: 'a>(
-    chart: &mut Chart<'a, 'b>,
-    frame: &Frame,
-    pts: &[(f64, f64)],
-    entries: &[String],
-    size: (u32, u32),
-) -> std::result::Result<(), String> {
-    if entries.iter().all(|e| e.is_empty()) {
-        return Ok(());
+/// The dash pattern of reference line `k` (dash and gap in pixels, colour): long grey dashes,
+/// then black dots, then long light dashes, so that `f^-1` and `f^-2` (or `1/f` and `1/f^2`)
+/// never look alike.
+fn dash(k: usize) -> (u32, u32, RGBColor) {
+    match k % 3 {
+        0 => (9, 5, RGBColor(80, 80, 80)),
+        1 => (2, 4, RGBColor(15, 15, 15)),
+        _ => (16, 5, RGBColor(150, 150, 150)),
     }
-    let longest = entries.iter().map(|e| e.chars().count()).max().unwrap_or(0);
-    let (pw, ph) = (
-        size.0.saturating_sub(120).max(1) as f64,
-        size.1.saturating_sub(110).max(1) as f64,
-    );
-    let fw = ((longest as f64 * 7.5 + 50.0) / pw).min(1.0);
-    let fh = ((entries.len() as f64 * 19.0 + 16.0) / ph).min(1.0);
-    let corners = [
-        (
-            SeriesLabelPosition::UpperRight,
-            (1.0 - fw, 1.0),
-            (1.0 - fh, 1.0),
-        ),
-        (SeriesLabelPosition::UpperLeft, (0.0, fw), (1.0 - fh, 1.0)),
-        (SeriesLabelPosition::LowerLeft, (0.0, fw), (0.0, fh)),
-        (SeriesLabelPosition::LowerRight, (1.0 - fw, 1.0), (0.0, fh)),
-    ];
-    let nx = |x: f64| (x - frame.x.lo) / (frame.x.hi - frame.x.lo);
-    let ny = |y: f64| (y - frame.y.lo) / (frame.y.hi - frame.y.lo);
-    let mut best = SeriesLabelPosition::UpperRight;
-    let mut best_count = usize::MAX;
-    for (pos, (x0, x1), (y0, y1)) in corners {
-        let count = pts
-            .iter()
-            .filter(|p| frame.contains(**p))
-            .filter(|p| {
-                let (u, v) = (nx(p.0), ny(p.1));
-                u >= x0 && u <= x1 && v >= y0 && v <= y1
-            })
-            .count();
-        if count < best_count {
-            best = pos;
-            best_count = count;
+}
+
+/// Draws reference line `k` through `pts` (data coordinates) in its [`dash`] pattern.
+fn draw_dashed<'a, 'b: 'a>(
+    chart: &mut Chart<'a, 'b>,
+    pts: Vec<(f64, f64)>,
+    k: usize,
+) -> std::result::Result<(), String> {
+    let (size, gap, col) = dash(k);
+    chart
+        .draw_series(DashedLineSeries::new(pts, size, gap, col.stroke_width(2)))
+        .map(drop)
+        .map_err(|e| e.to_string())
+}
+
+/// What a legend entry shows before its label.
+#[derive(Debug, Clone, Copy)]
+enum Glyph {
+    /// A solid line of this colour (a curve or series).
+    Line(RGBColor),
+    /// Reference line `k` ([`dash`]).
+    Dashed(usize),
+    /// A shaded box of this colour (an interval).
+    Fill(RGBColor),
+    /// Scatter group `k`'s marker in this colour.
+    Marker(usize, RGBColor),
+}
+
+/// The legend of a plot, drawn in its own column to the right of the axes so that it never
+/// covers data.
+#[derive(Debug, Default)]
+struct Legend {
+    entries: Vec<(String, Glyph)>,
+}
+
+/// Legend text size [px] and the space per entry.
+const LEGEND_FONT: u32 = 15;
+const LEGEND_ROW: i32 = 21;
+const LEGEND_GLYPH: i32 = 26;
+
+impl Legend {
+    fn push(&mut self, label: String, glyph: Glyph) {
+        if !label.is_empty() {
+            self.entries.push((label, glyph));
         }
     }
-    chart
-        .configure_series_labels()
-        .position(best)
-        .margin(12)
-        .legend_area_size(26)
-        .background_style(WHITE.mix(0.88))
-        .border_style(RGBColor(190, 190, 190))
-        .label_font((FONT, 15))
-        .draw()
-        .map_err(|e| e.to_string())
+
+    /// The drawable horizontal lines of `lines` (display height, dash style), each labelled one
+    /// entered in the legend with its style.
+    fn h_lines(&mut self, lines: &[HLine], frame: &Frame) -> Vec<(f64, usize)> {
+        let drawable = lines
+            .iter()
+            .filter_map(|h| frame.y.fwd(h.y).map(|y| (y, h)));
+        drawable
+            .enumerate()
+            .map(|(k, (y, h))| {
+                if let Some(l) = &h.label {
+                    self.push(l.clone(), Glyph::Dashed(k));
+                }
+                (y, k)
+            })
+            .collect()
+    }
+
+    /// The width of the legend's column [px] (0 without entries), from the longest label at
+    /// ~7 px per character of the 15 px sans-serif (no font metrics in the SVG backend).
+    fn width(&self) -> u32 {
+        let longest = self.entries.iter().map(|(l, _)| l.chars().count()).max();
+        longest.map_or(0, |n| (n as f64 * 7.0) as u32 + LEGEND_GLYPH as u32 + 40)
+    }
+
+    /// Draws the entries in `side`, from the height of the chart's plotting area's top.
+    fn draw<'a, 'b: 'a>(
+        &self,
+        side: &DrawingArea<SVGBackend<'b>, Shift>,
+        chart: &Chart<'a, 'b>,
+    ) -> std::result::Result<(), String> {
+        if self.entries.is_empty() {
+            return Ok(());
+        }
+        let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+        let top = chart.plotting_area().get_base_pixel().1 - side.get_base_pixel().1;
+        let (w, _) = side.dim_in_pixel();
+        let (x0, x1) = (8, w as i32 - 8);
+        let bottom = top + 10 + LEGEND_ROW * self.entries.len() as i32;
+        side.draw(&Rectangle::new(
+            [(x0, top), (x1, bottom)],
+            RGBColor(190, 190, 190).stroke_width(1),
+        ))
+        .map_err(e)?;
+        let font = (FONT, LEGEND_FONT).into_font().color(&BLACK).pos(
+            plotters::style::text_anchor::Pos::new(
+                plotters::style::text_anchor::HPos::Left,
+                plotters::style::text_anchor::VPos::Center,
+            ),
+        );
+        for (i, (label, glyph)) in self.entries.iter().enumerate() {
+            let y = top + 5 + LEGEND_ROW / 2 + LEGEND_ROW * i as i32;
+            let gx = x0 + 8;
+            match *glyph {
+                Glyph::Line(col) => side
+                    .draw(&PathElement::new(
+                        vec![(gx, y), (gx + LEGEND_GLYPH - 4, y)],
+                        col.stroke_width(2),
+                    ))
+                    .map_err(e)?,
+                Glyph::Dashed(k) => {
+                    let (size, gap, col) = dash(k);
+                    let mut x = gx;
+                    while x < gx + LEGEND_GLYPH - 4 {
+                        let end = (x + size as i32).min(gx + LEGEND_GLYPH - 4);
+                        side.draw(&PathElement::new(
+                            vec![(x, y), (end, y)],
+                            col.stroke_width(2),
+                        ))
+                        .map_err(e)?;
+                        x = end + gap as i32;
+                    }
+                }
+                Glyph::Fill(col) => side
+                    .draw(&Rectangle::new(
+                        [(gx, y - 6), (gx + LEGEND_GLYPH - 4, y + 6)],
+                        col.mix(0.35).filled(),
+                    ))
+                    .map_err(e)?,
+                Glyph::Marker(k, col) => legend_marker(side, k, col, (gx + 11, y))?,
+            }
+            side.draw(&Text::new(
+                label.clone(),
+                (gx + LEGEND_GLYPH + 4, y),
+                font.clone(),
+            ))
+            .map_err(e)?;
+        }
+        Ok(())
+    }
+}
+
+/// The canvas of a plot of `size` with `legend` to its right: the whole SVG is `size` plus the
+/// legend's column, white; returns the plot's area and the legend's.
+fn canvas<'b>(
+    buf: &'b mut String,
+    size: (u32, u32),
+    legend: &Legend,
+) -> (
+    DrawingArea<SVGBackend<'b>, Shift>,
+    DrawingArea<SVGBackend<'b>, Shift>,
+) {
+    let extra = legend.width();
+    let root = SVGBackend::with_string(buf, (size.0 + extra, size.1)).into_drawing_area();
+    // Filling a fresh SVG canvas cannot fail.
+    let _ = root.fill(&WHITE);
+    root.split_horizontally(size.0)
 }
 
 #[cfg(test)]
@@ -1443,6 +1484,56 @@ mod tests {
 
     fn count(svg: &str, needle: &str) -> usize {
         svg.matches(needle).count()
+    }
+
+    /// The x of the `<text>` element whose content starts with `label`.
+    fn text_x(svg: &str, label: &str) -> f64 {
+        let at = svg.find(label).expect("label in the SVG");
+        let open = svg[..at].rfind("<text").expect("inside a <text>");
+        let attrs = &svg[open..at];
+        let x = attrs.split("x=\"").nth(1).expect("an x attribute");
+        x[..x.find('"').unwrap()].parse().unwrap()
+    }
+
+    /// The SVG's width attribute.
+    fn svg_width(svg: &str) -> f64 {
+        let w = svg.split("width=\"").nth(1).expect("a width");
+        w[..w.find('"').unwrap()].parse().unwrap()
+    }
+
+    /// Reference lines are told apart by their dashes: `f^-1` and `f^-2` never share a style.
+    #[test]
+    fn reference_lines_have_distinct_dashes() {
+        assert_ne!(dash(0), dash(1));
+        assert_ne!(dash(1), dash(2));
+        assert_ne!(dash(0), dash(2));
+        let plot = ScatterPlot {
+            title: "alpha".into(),
+            groups: vec![Group {
+                label: "w = 20".into(),
+                x: vec![1.0, 2.0],
+                y: vec![-1.0, -1.5],
+                y_err: None,
+            }],
+            h_lines: vec![
+                HLine {
+                    y: -1.0,
+                    label: Some("1/f".into()),
+                },
+                HLine {
+                    y: -2.0,
+                    label: Some("1/f^2".into()),
+                },
+            ],
+            ..Default::default()
+        };
+        let svg = scatter_svg(&plot).unwrap();
+        for l in ["w = 20", "1/f", "1/f^2"] {
+            assert!(
+                text_x(&svg, l) > DEFAULT_SIZE.0 as f64,
+                "{l} in the legend column"
+            );
+        }
     }
 
     #[test]
@@ -1488,13 +1579,17 @@ mod tests {
         assert!(svg.starts_with("<svg"), "{}", &svg[..100]);
         assert!(svg.contains("Fig. 4: spectra of x_top and K"));
         assert!(
-            svg.contains("x_top (α = -0.96 ± 0.02)"),
-            "legend shows alpha"
+            svg.contains("x_top (α = -0.960 ± 0.020)"),
+            "legend shows alpha, its error to two digits"
         );
-        assert!(svg.contains("K ×10⁻²"), "legend shows the shift");
+        assert!(svg.contains("K, S(f) × 10⁻²"), "legend says the shift");
         assert!(svg.contains("f^-2 (reference)"));
-        assert!(svg.contains("f [1/sqrt(d/g)]") && svg.contains("S(f)"));
+        assert!(svg.contains("f [1/sqrt(d/g)]") && svg.contains("S(f) [d² per frequency bin]"));
         assert!(svg.contains("10⁻³"), "decade tick labels");
+        // The legend lies right of the 820 px plot, never over the data.
+        let legend_x = text_x(&svg, "x_top (α");
+        assert!(legend_x > DEFAULT_SIZE.0 as f64, "legend at x = {legend_x}");
+        assert!(svg_width(&svg) > DEFAULT_SIZE.0 as f64 + 150.0);
         assert!(count(&svg, "<polyline") >= 3, "two curves and a fit line");
         // Deterministic output.
         assert_eq!(svg, spectrum_svg(&plot).unwrap());

@@ -69,10 +69,11 @@ impl Profile {
     /// All profiles, smallest first.
     pub const ALL: [Profile; 4] = [Profile::Ci, Profile::Quick, Profile::Decide, Profile::Paper];
 
-    /// Whether task caches are kept gzip-compressed (`tasks/*.csv.gz`): for the long profiles,
-    /// whose series are committed (decide) or moved between machines (paper).
+    /// Whether task caches are kept gzip-compressed (`tasks/*.csv.gz`): for every profile whose
+    /// series are committed (quick, decide) or moved between machines (paper); ci's stay plain,
+    /// for the goldens and for reading by eye.
     pub fn compresses_tasks(self) -> bool {
-        matches!(self, Profile::Decide | Profile::Paper)
+        self != Profile::Ci
     }
 
     /// Whether every experiment config must have this profile's table (`[decide]` is optional).
@@ -159,6 +160,21 @@ pub struct ExperimentConfig {
 }
 
 impl ExperimentConfig {
+    /// Loads `file`, a config of `experiment` (e.g. a user's edited copy, `sandpile run
+    /// --config`), and selects `profile`.
+    pub fn load_file(file: &Path, experiment: &str, profile: Profile) -> Result<Self> {
+        let text = std::fs::read_to_string(file).map_err(|e| ExperimentError::Config {
+            file: file.to_path_buf(),
+            profile: profile.to_string(),
+            field: "-".into(),
+            message: format!(
+                "cannot read the config file given with --config ({e}); start from a copy of \
+                 experiments/{experiment}.toml"
+            ),
+        })?;
+        Self::from_text(file.to_path_buf(), text, profile)
+    }
+
     /// Loads `<dir>/<experiment>.toml` and selects `profile`.
     pub fn load(dir: &Path, experiment: &str, profile: Profile) -> Result<Self> {
         let file = config_path(dir, experiment);

@@ -446,21 +446,25 @@ impl Comparison {
     /// `ours ± err unit` as text for tables: the error to two significant digits and the value
     /// to the same decimal place (`-0.970 ± 0.020`), else the value to four digits.
     pub fn ours_text(&self) -> String {
-        let mut s = match self.ours_err.filter(|e| e.is_finite() && *e > 0.0) {
-            Some(e)
-                if self.ours.is_finite() && (1e-6..1e5).contains(&e) && self.ours.abs() < 1e6 =>
-            {
-                let decimals = (1 - e.log10().floor() as i32).max(0) as usize;
-                format!("{:.*} ± {:.*}", decimals, self.ours, decimals, e)
-            }
-            Some(e) => format!("{} ± {}", format_number(self.ours), format_number(e)),
-            None => format_number(self.ours),
-        };
+        let mut s = value_with_error(self.ours, self.ours_err);
         if !self.unit.is_empty() {
             s.push(' ');
             s.push_str(&self.unit);
         }
         s
+    }
+}
+
+/// `value ± err` for humans: the error to two significant digits and the value to the same
+/// decimal place (`-0.970 ± 0.020`); without a usable error, the value to four digits.
+pub fn value_with_error(value: f64, err: Option<f64>) -> String {
+    match err.filter(|e| e.is_finite() && *e > 0.0) {
+        Some(e) if value.is_finite() && (1e-6..1e5).contains(&e) && value.abs() < 1e6 => {
+            let decimals = (1 - e.log10().floor() as i32).max(0) as usize;
+            format!("{value:.decimals$} ± {e:.decimals$}")
+        }
+        Some(e) => format!("{} ± {}", format_number(value), format_number(e)),
+        None => format_number(value),
     }
 }
 

@@ -23,7 +23,7 @@ use std::time::{Instant, SystemTime, UNIX_EPOCH};
 use super::context::{ContextSetup, RunContext, Shard};
 use super::error::{ExperimentError, Result};
 use super::lock::{lock_dir, lock_output_dir, DirLock};
-use super::manifest::{file_records, git_info, list_files, Manifest, MANIFEST_SCHEMA};
+use super::manifest::{build_git_info, file_records, list_files, Manifest, MANIFEST_SCHEMA};
 use super::profile::{experiments_dir, ExperimentConfig, Profile};
 use super::shard::PlanEnd;
 
@@ -61,6 +61,9 @@ pub struct RunOptions {
     pub threads: Option<usize>,
     /// Where configs are. Default `None`: [`experiments_dir`].
     pub experiments_dir: Option<PathBuf>,
+    /// A config file to read instead of `<experiments_dir>/<name>.toml` (the same schema: a
+    /// user's variation). Default `None`.
+    pub config_file: Option<PathBuf>,
     /// Where other experiments' output directories are. Default `None`: the parent of
     /// `out_dir`, i.e. `reports/<profile>/` in the standard layout.
     pub deps_dir: Option<PathBuf>,
@@ -84,6 +87,7 @@ impl RunOptions {
             out_dir: out_dir.into(),
             threads: None,
             experiments_dir: None,
+            config_file: None,
             deps_dir: None,
             fresh: false,
             progress: true,
@@ -130,7 +134,10 @@ fn make_context(
     let name = exp.name();
     check_name(name)?;
     let cfg_dir = opts.experiments_dir.clone().unwrap_or_else(experiments_dir);
-    let config = ExperimentConfig::load(&cfg_dir, name, opts.profile)?;
+    let config = match &opts.config_file {
+        Some(file) => ExperimentConfig::load_file(file, name, opts.profile)?,
+        None => ExperimentConfig::load(&cfg_dir, name, opts.profile)?,
+    };
     let out = &opts.out_dir;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(if plan { 1 } else { opts.threads.unwrap_or(0) })
@@ -238,7 +245,7 @@ pub fn run_experiment_with(exp: &dyn Experiment, opts: &RunOptions) -> Result<Ma
         ));
     }
     let (seeds, dependencies) = ctx.take_records();
-    let (git_commit, git_dirty) = git_info(Path::new(env!("CARGO_MANIFEST_DIR")));
+    let (git_commit, git_dirty) = build_git_info();
     let manifest = Manifest {
         schema: MANIFEST_SCHEMA,
         experiment: name.to_string(),

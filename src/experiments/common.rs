@@ -497,47 +497,6 @@ pub fn increasing(v: &[f64]) -> bool {
     v.windows(2).all(|w| w[1] > w[0])
 }
 
-/// Pile runs at H, T over several table widths, `replicas` each: the tasks of Fig. 13 and T_a.
-/// Returns per width its replica tables, in `widths` order.
-#[allow(clippy::too_many_arguments)]
-pub fn width_sweep(
-    ctx: &mut crate::experiment::RunContext,
-    widths: &[f64],
-    release_height: f64,
-    feed_interval: f64,
-    replicas: u64,
-    warmup: f64,
-    duration: f64,
-    sample_dt: f64,
-    sleep: bool,
-) -> Result<Vec<Vec<Table>>, ExperimentError> {
-    let mut tasks = Vec::new();
-    for &w in widths {
-        let run = PileRun {
-            width: w,
-            release_height,
-            feed_interval,
-            feed: FeedPoint::Point { x: 0.0 },
-            warmup,
-            duration,
-            sample_dt,
-            dt: None,
-            sleep,
-        };
-        let size = run.size()?;
-        for r in 0..replicas {
-            tasks.push(
-                crate::experiment::Task::with_data(format!("w={w}"), r, run.clone()).sized(size),
-            );
-        }
-    }
-    let tables = ctx.run_tasks(tasks, |t| t.data.observables(t.seed, t.resume_dir))?;
-    Ok(tables
-        .chunks(replicas as usize)
-        .map(<[Table]>::to_vec)
-        .collect())
-}
-
 /// Every value of every column of `t` as its bits, for tests that two runs gave the same table
 /// bit for bit (NaN included).
 #[cfg(test)]

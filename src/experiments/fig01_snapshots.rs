@@ -212,7 +212,7 @@ impl Experiment for Fig01 {
             width_px: 1100,
         })?;
         ctx.write_svg("pile_2d.svg", svg)?;
-        // Dumps: one frame, z = 0, radius and velocity per grain, species T(able) / G(rain).
+        // Dumps: one frame, z = 0, radius and velocity per grain, species Si (fixed) / C (free).
         let frame = ParticleFrame {
             x: (0..x.len()).map(|i| [x[i], y[i], 0.0]).collect(),
             v: (0..x.len()).map(|i| [vx[i], vy[i], 0.0]).collect(),

@@ -7,8 +7,9 @@ use crate::dem::collision::{run_collision, Partner};
 use crate::dem::contact::{exact_collision, ContactParams};
 use crate::dem::integrate::{default_dt, D_MIN};
 use crate::dem::{D2, D3};
+use crate::experiment::result::format_number;
 use crate::experiment::{
-    Comparison, Experiment, ExperimentError, ResultDoc, RunContext, Table, Task,
+    Comparison, Experiment, ExperimentError, ResultDoc, Rule, RunContext, Table, Task,
 };
 use serde::Deserialize;
 
@@ -185,30 +186,18 @@ impl Experiment for Fig02 {
             )
             .with_note(note(2, exact(&sets[1].1, 1.0))?),
         );
-        doc.compare(
-            Comparison::value(
-                "e, 2D set, two free grains (vs exact ODE)",
-                "",
-                e_of(1)?,
-                None,
-                exact(&sets[0].1, 0.5),
-                0.002 * exact(&sets[0].1, 0.5),
-            )
-            .with_paper_text(format!("exact ODE {:.4} (SPEC.md)", exact(&sets[0].1, 0.5)))
-            .with_note(note(1, exact(&sets[0].1, 0.5))?),
-        );
-        doc.compare(
-            Comparison::value(
-                "e, 3D set, two free grains (vs exact ODE)",
-                "",
-                e_of(3)?,
-                None,
-                exact(&sets[1].1, 0.5),
-                0.002 * exact(&sets[1].1, 0.5),
-            )
-            .with_paper_text(format!("exact ODE {:.4} (SPEC.md)", exact(&sets[1].1, 0.5)))
-            .with_note(note(3, exact(&sets[1].1, 0.5))?),
-        );
+        doc.compare(free_grains_check(
+            "e, 2D set, two free grains (vs exact ODE)",
+            e_of(1)?,
+            exact(&sets[0].1, 0.5),
+            note(1, exact(&sets[0].1, 0.5))?,
+        ));
+        doc.compare(free_grains_check(
+            "e, 3D set, two free grains (vs exact ODE)",
+            e_of(3)?,
+            exact(&sets[1].1, 0.5),
+            note(3, exact(&sets[1].1, 0.5))?,
+        ));
         for (i, key) in ["e_2d_fixed", "e_2d_free", "e_3d_fixed", "e_3d_free"]
             .iter()
             .enumerate()
@@ -218,4 +207,28 @@ impl Experiment for Fig02 {
         ctx.write_result(&doc)?;
         Ok(())
     }
+}
+
+/// Our check of the integrator against the exact solution of the contact ODE (not a number of
+/// the paper's: it gives e only against an immovable partner): e within 0.2% of the exact value.
+fn free_grains_check(quantity: &str, ours: f64, exact: f64, note: String) -> Comparison {
+    let tolerance = 0.002 * exact;
+    Comparison::claim(
+        quantity,
+        "",
+        ours,
+        None,
+        format!("exact ODE {exact:.4} (docs/model.md, Restitution)"),
+        Rule::near(
+            exact,
+            tolerance,
+            format!(
+                "within {} (0.2%) of the exact ODE's {}",
+                format_number(tolerance),
+                format_number(exact)
+            ),
+        ),
+    )
+    .as_check()
+    .with_note(note)
 }

@@ -117,6 +117,7 @@ impl Experiment for Fig04 {
             ),
             curves: vec![sx.curve("x_top", None), sk.curve("K", Some(1e-2))],
             references: vec![sx.reference("f^-0.96 (paper)", paper.alpha)],
+            y: plot::Axis::log("S(f) [x_top: d², K: 1; per frequency bin]"),
             ..Default::default()
         })?;
         ctx.write_svg("spectra.svg", svg)?;

@@ -120,7 +120,7 @@ impl Experiment for Fig05 {
         "fig5"
     }
     fn title(&self) -> &'static str {
-        "Fig. 5: alpha of the x_top spectrum against T, w = 20, 40, 80, 160, H = 20"
+        "Fig. 5: alpha of the x_top spectrum against T, one curve per table width w, H = 20"
     }
     fn depends_on(&self) -> &'static [&'static str] {
         &[FIG04]
@@ -402,7 +402,7 @@ fn write_outputs(
                 p.release_height
             ),
             x: plot::Axis::log("T [sqrt(d/g)]"),
-            y: plot::Axis::linear("alpha"),
+            y: plot::Axis::linear("alpha [1] (S ~ f^alpha)"),
             groups,
             h_lines: h_lines.clone(),
             ..Default::default()

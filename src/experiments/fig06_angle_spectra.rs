@@ -202,6 +202,7 @@ impl Experiment for Fig06 {
             p.width, p.release_height, p.feed_interval
         );
         let svg = plot::spectrum_svg(&plot::SpectrumPlot {
+            y: plot::Axis::log("S(f) [rad² per frequency bin]"),
             title,
             curves: vec![sp.curve("phi", None), st.curve("theta", Some(1e-2))],
             references: vec![sp.reference("f^-1", -1.0)],

@@ -308,7 +308,7 @@ impl Experiment for Fig07 {
                 scale: plot::Scale::Log,
                 ..plot::Axis::linear("T [sqrt(d/g)]")
             },
-            y: plot::Axis::linear("alpha"),
+            y: plot::Axis::linear("alpha [1] (S ~ f^alpha)"),
             groups,
             h_lines: vec![
                 plot::HLine {
@@ -324,6 +324,7 @@ impl Experiment for Fig07 {
         })?;
         ctx.write_svg("alpha_phi.svg", svg)?;
         let svg = plot::spectrum_svg(&plot::SpectrumPlot {
+            y: plot::Axis::log("S(f) [rad² per frequency bin]"),
             title: format!(
                 "3D, w = {}, H = {}: S(f) of phi (shifted down a decade per T)",
                 p.width, p.release_height

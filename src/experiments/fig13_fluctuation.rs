@@ -101,7 +101,7 @@ impl Experiment for Fig13 {
                 sweep.release_height, sweep.feed_interval, sweep.duration
             ),
             x: plot::Axis::linear("w [d]"),
-            y: plot::Axis::linear("f(w) = std of N_l, N_r (mean of the two)"),
+            y: plot::Axis::linear("f(w) [grains] = std of N_l, N_r (mean of the two)"),
             groups: vec![
                 plot::Group {
                     label: "f(w), whole series".into(),

@@ -65,7 +65,7 @@ impl Experiment for Fig14 {
         "fig14"
     }
     fn title(&self) -> &'static str {
-        "Fig. 14: alpha against T_s/T_a = T f(w)/T_a, w = 20, 40, 80, 160, H = 20"
+        "Fig. 14: alpha against T_s/T_a = T f(w)/T_a, one curve per table width w, H = 20"
     }
     fn depends_on(&self) -> &'static [&'static str] {
         &[FIG05, FIG13, LIFETIME]
@@ -224,7 +224,7 @@ impl Experiment for Fig14 {
             let svg = plot::scatter_svg(&plot::ScatterPlot {
                 title,
                 x: plot::Axis::log(axis),
-                y: plot::Axis::linear("alpha"),
+                y: plot::Axis::linear("alpha [1] (S ~ f^alpha)"),
                 groups: groups(xs),
                 h_lines: h_lines.clone(),
                 ..Default::default()

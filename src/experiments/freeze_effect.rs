@@ -395,6 +395,7 @@ impl Experiment for FreezeEffect {
         ));
 
         let svg = plot::spectrum_svg(&plot::SpectrumPlot {
+            y: plot::Axis::log("S(f) [rad² per frequency bin]"),
             title: format!(
                 "3D, w = {}, T = {}: S(f) of phi, sleeping and freezing off and on",
                 p.width, p.feed_interval

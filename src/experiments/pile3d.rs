@@ -124,12 +124,6 @@ impl Pile3dRun {
         scene_size(&self.config()?).map_err(|e| ExperimentError::wrap("task size", e))
     }
 
-    /// The prepared pile (cached in `cache_dir`) with its random stream re-seeded by `seed` (see
-    /// the module doc).
-    pub fn scene_in(&self, seed: u64, cache_dir: &Path) -> Result<Scene<D3>, ExperimentError> {
-        reseeded(&self.config()?, seed, cache_dir).map_err(|e| ExperimentError::wrap("3D pile", e))
-    }
-
     /// [`Pile3dRun::run_in`] with the pile cache folder ([`pile_cache_dir`]), checkpointing in
     /// `resume` (a task's [`crate::experiment::TaskInput::resume_dir`]).
     pub fn run(&self, seed: u64, resume: &Path) -> Result<(Table, Grains<D3>), ExperimentError> {

@@ -160,7 +160,7 @@ struct Probe {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PaperValues {
-    /// The paper's restitution of a grain on an immovable grain, 2D set ("about 0.3"; SPEC.md).
+    /// The paper's restitution of a grain on an immovable grain, 2D set ("about 0.3"; `docs/model.md`, Restitution).
     e_2d: f64,
     /// The same, 3D set ("about 0.2").
     e_3d: f64,
@@ -720,7 +720,7 @@ impl Experiment for SpeedVsError {
             title: "(a) restitution: worst |e - e_exact| / e_exact against the pile's wall time"
                 .into(),
             x: plot::Axis::log("pile wall time per 1000 time units, one core [s]"),
-            y: plot::Axis::log("max relative error of e"),
+            y: plot::Axis::log("max relative error of e [1]"),
             groups: vec![
                 plot::Group {
                     label: "2D set".into(),
@@ -913,7 +913,7 @@ impl Experiment for SpeedVsError {
         ctx.write_svg("pile_counts.svg", svg)?;
         let svg = plot::scatter_svg(&plot::ScatterPlot {
             title: "(b) what sleeping changes: sleep on minus sleep off at the same dt".into(),
-            x: plot::Axis::log("k (dt = t_c / k)"),
+            x: plot::Axis::log("k [1] (dt = t_c / k)"),
             y: plot::Axis::linear("difference [deg for the slope, grains for N]"),
             groups: vec![
                 group(&dsleep, 0, &on, "slope angle", true),
@@ -1039,7 +1039,7 @@ impl Experiment for SpeedVsError {
                     c.width, c.feed_interval
                 ),
                 x: plot::Axis::log("wall time per 1000 time units, one core [s]"),
-                y: plot::Axis::linear("alpha difference"),
+                y: plot::Axis::linear("alpha difference [1]"),
                 groups: if c.with_sleep {
                     vec![
                         grp(Sleep::Off, "sleep off"),

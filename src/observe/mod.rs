@@ -1,4 +1,4 @@
-//! What is sampled from a running scene (SPEC.md, Scene and Observables), as plain numbers.
+//! What is sampled from a running scene (`docs/model.md`, Units and scene; Observables), as plain numbers.
 //!
 //! - apex: the centre of the highest mobile grain that touches another grain or a wall (2D:
 //!   x_top, y_top);
@@ -12,8 +12,8 @@
 //!   the table (centre above the table's plane and within its disc) and its direction
 //!   theta = atan2(p_2, p_1) (eq. 7); N and the number of mobile grains.
 //!
-//! - the 3D surface's radial profile and flank slope ([`surface3d`]); particle dumps for OVITO
-//!   and ParaView ([`dump`]).
+//! - the 3D surface's radial profile and flank slope ([`surface3d`]); particle dumps (single
+//!   frames and trajectory frames) for OVITO, ASE and ParaView ([`dump`]).
 //!
 //! Samples are plain structs; the composition layer ([`crate::simulate`], the experiments) turns
 //! them into tables. [`OBSERVABLE_COLUMNS`] names the columns and their units.
