@@ -30,8 +30,9 @@ struct Params {
     exclude_half_width: f64,
     /// Feed intervals T [sqrt(d/g)]. Paper: 2 and 80.
     intervals: Vec<f64>,
-    /// Independent replicas per case [1].
-    replicas: u64,
+    /// Independent replicas per case [1]: one count for every T, or one per entry of
+    /// `intervals` (quick spends its replicas on T = 80, where it can decide).
+    replicas: Replicas,
     /// Feeding before sampling [sqrt(d/g)].
     warmup: f64,
     /// Sampled time per replica [sqrt(d/g)].
@@ -47,6 +48,35 @@ struct Params {
     /// feeding that leaves the statistics unchanged, tests/sleep_2d.rs). Absent: never.
     #[serde(default)]
     sleep_from_interval: Option<f64>,
+}
+
+/// Replicas per case: one count for all feed intervals, or one per interval.
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum Replicas {
+    All(u64),
+    PerInterval(Vec<u64>),
+}
+
+impl Replicas {
+    /// The count at `intervals[k]`, every count checked (>= 1, one per interval) first.
+    fn per_interval(&self, intervals: &[f64]) -> Result<Vec<u64>, String> {
+        let counts = match self {
+            Replicas::All(n) => vec![*n; intervals.len()],
+            Replicas::PerInterval(v) if v.len() == intervals.len() => v.clone(),
+            Replicas::PerInterval(v) => {
+                return Err(format!(
+                    "{} counts for {} intervals: give one count, or one per entry of `intervals`",
+                    v.len(),
+                    intervals.len()
+                ))
+            }
+        };
+        if let Some(n) = counts.iter().find(|&&n| n == 0) {
+            return Err(format!("{n}: every count must be >= 1"));
+        }
+        Ok(counts)
+    }
 }
 
 /// The paper's verdict range for one case.
@@ -107,14 +137,21 @@ impl Experiment for Fig10 {
     fn run(&self, ctx: &mut RunContext) -> Result<(), ExperimentError> {
         let p: Params = ctx.params()?;
         let paper: PaperValues = ctx.paper_values_as()?;
+        let counts = p
+            .replicas
+            .per_interval(&p.intervals)
+            .map_err(|m| super::width_interval_sweep::config_error(ctx, "replicas", m))?;
+        // (zone, T, replicas, index of its first table)
         let mut cases = Vec::new();
+        let mut first = 0;
         for zone in [Zone::Excluded, Zone::Whole] {
-            for &t in &p.intervals {
-                cases.push((zone, t));
+            for (&t, &n) in p.intervals.iter().zip(&counts) {
+                cases.push((zone, t, n, first));
+                first += n as usize;
             }
         }
         let mut tasks = Vec::new();
-        for &(zone, t) in &cases {
+        for &(zone, t, replicas, _) in &cases {
             let run = PileRun {
                 width: p.width,
                 release_height: p.release_height,
@@ -133,7 +170,7 @@ impl Experiment for Fig10 {
                 sleep: p.sleep_from_interval.is_some_and(|t0| t >= t0),
             };
             let size = run.size()?; // a bad profile fails before any task runs
-            for r in 0..p.replicas {
+            for r in 0..replicas {
                 let point = format!("{}/{}", zone.name(), t_label(t));
                 ctx.seed(&point, r);
                 tasks.push(Task::with_data(point, r, run.clone()).sized(size));
@@ -144,8 +181,8 @@ impl Experiment for Fig10 {
         let mut spectra_table = Table::new();
         let mut doc = ResultDoc::new();
         let mut fitted = Vec::new();
-        for (c, &(zone, t)) in cases.iter().enumerate() {
-            let reps = &tables[c * p.replicas as usize..(c + 1) * p.replicas as usize];
+        for &(zone, t, replicas, first) in &cases {
+            let reps = &tables[first..first + replicas as usize];
             let series: Vec<Vec<f64>> = reps
                 .iter()
                 .map(|tb| tb.values("x_top").map(<[f64]>::to_vec))
@@ -192,7 +229,7 @@ impl Experiment for Fig10 {
                 .from_points([format!("{}/{}", zone.name(), t_label(t))])
                 .with_note(format!(
                     "{} replicas x {} samples, fit {}..{}",
-                    p.replicas,
+                    replicas,
                     series[0].len(),
                     p.fit[0],
                     p.fit[1]
@@ -213,6 +250,7 @@ impl Experiment for Fig10 {
             ) {
                 doc.compare(c);
             }
+            doc.number(format!("replicas_{key}"), replicas as f64);
             fitted.push((zone, t, fs));
         }
         ctx.write_table("spectra.csv", &spectra_table)?;
@@ -246,7 +284,6 @@ impl Experiment for Fig10 {
             })?;
             ctx.write_svg(&format!("spectrum_{}.svg", zone.name()), svg)?;
         }
-        doc.number("replicas", p.replicas as f64);
         doc.number("samples_per_replica", p.duration / p.sample_dt);
         ctx.write_result(&doc)?;
         Ok(())
