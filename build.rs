@@ -6,7 +6,7 @@ include!("build/git_info.rs");
 
 fn main() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let (commit, dirty) = git_info(dir);
+    let (commit, dirty) = git_info(dir, &CODE_PATHS);
     println!(
         "cargo:rustc-env=SANDPILE_GIT_COMMIT={}",
         commit.unwrap_or_default()
@@ -17,28 +17,12 @@ fn main() {
         None => "",
     };
     println!("cargo:rustc-env=SANDPILE_GIT_DIRTY={dirty}");
-    // Rerun when the commit or the index moves, or when a tracked source could have changed
-    // (cargo rebuilds the crate for those anyway); not for reports/, which runs write to.
+    // Rerun when the commit or the index moves, or when a file that makes the program changes
+    // (not for reports/, docs or tests: editing them must not rebuild the program).
     for p in git_watch_paths(dir) {
         println!("cargo:rerun-if-changed={}", p.display());
     }
-    for p in [
-        "build.rs",
-        "build",
-        "src",
-        "experiments",
-        "tests",
-        "examples",
-        "golden",
-        "docs",
-        "scripts",
-        "Cargo.toml",
-        "Cargo.lock",
-        "Makefile",
-        "README.md",
-        ".ci",
-        ".gitignore",
-    ] {
+    for p in CODE_PATHS {
         println!("cargo:rerun-if-changed={p}");
     }
 }

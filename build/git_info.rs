@@ -1,6 +1,17 @@
 // The repository's commit and dirty flag, read by `build.rs` at build time (so that a binary
 // records the commit it was built from, wherever it runs) and included by the crate's tests.
-// Changes under `reports/` do not count as dirty: runs write there.
+// Dirty means a change in the files that make the program ([`CODE_PATHS`]): not in reports/,
+// which runs write to, nor in the docs or tests.
+
+/// The tracked paths (from the repository's top) that make the program and its default configs.
+pub const CODE_PATHS: [&str; 6] = [
+    "build.rs",
+    "build",
+    "src",
+    "experiments",
+    "Cargo.toml",
+    "Cargo.lock",
+];
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -13,25 +24,17 @@ fn git(dir: &Path, args: &[&str]) -> Option<String> {
         .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
 }
 
-/// The commit checked out in the repository holding `dir` and whether tracked files outside
-/// `reports/` differ from it; `(None, None)` outside a repository or without git.
-pub fn git_info(dir: &Path) -> (Option<String>, Option<bool>) {
+/// The commit checked out in the repository holding `dir` and whether tracked files under
+/// `paths` (from the repository's top, whatever folder `dir` is) differ from it; `(None, None)`
+/// outside a repository or without git.
+pub fn git_info(dir: &Path, paths: &[&str]) -> (Option<String>, Option<bool>) {
     let Some(commit) = git(dir, &["rev-parse", "HEAD"]) else {
         return (None, None);
     };
-    let dirty = git(
-        dir,
-        &[
-            "status",
-            "--porcelain",
-            "--untracked-files=no",
-            "--",
-            // From the repository's top, whatever folder `dir` is.
-            ":(top)",
-            ":(top,exclude)reports",
-        ],
-    )
-    .map(|s| !s.is_empty());
+    let specs: Vec<String> = paths.iter().map(|p| format!(":(top){p}")).collect();
+    let mut args = vec!["status", "--porcelain", "--untracked-files=no", "--"];
+    args.extend(specs.iter().map(String::as_str));
+    let dirty = git(dir, &args).map(|s| !s.is_empty());
     (Some(commit), dirty)
 }
 

@@ -72,8 +72,8 @@ pub struct Manifest {
     /// The commit the binary was built from (embedded at build time); `None` if built outside a
     /// repository or without git.
     pub git_commit: Option<String>,
-    /// Whether, at build time, tracked files other than `reports/` differed from that commit;
-    /// `None` if unknown.
+    /// Whether, at build time, the files that make the program (`src/`, `experiments/`, the build
+    /// files) differed from that commit; `None` if unknown.
     pub git_dirty: Option<bool>,
     /// The config file as given to the loader.
     pub config_file: String,
@@ -208,7 +208,8 @@ pub fn list_files(dir: &Path) -> Result<Vec<String>> {
 
 /// The git commit and dirty flag of the source tree this binary was built from, embedded by
 /// `build.rs` (`build/git_info.rs`): `(None, None)` if it was built outside a repository or
-/// without git. Changes under `reports/` do not count as dirty: runs write there.
+/// without git. Dirty means the files that make the program (`src/`, `experiments/`, the build
+/// files) differed from the commit; reports, docs and tests do not count.
 pub fn build_git_info() -> (Option<String>, Option<bool>) {
     let commit = Some(env!("SANDPILE_GIT_COMMIT")).filter(|c| !c.is_empty());
     let dirty = match env!("SANDPILE_GIT_DIRTY") {
@@ -457,12 +458,12 @@ mod tests {
     #[test]
     fn git_info_outside_a_repository_is_none() {
         let d = std::env::temp_dir();
-        let (commit, dirty) = git_info(&d.join("surely-not-a-repo-sandpile"));
+        let (commit, dirty) = git_info(&d.join("surely-not-a-repo-sandpile"), &["src"]);
         assert!(commit.is_none() && dirty.is_none());
     }
 
-    /// Dirty means a change outside reports/, seen from an output folder under reports/ (where
-    /// runs call it from): a changed output is not dirty, a changed source file is.
+    /// Dirty means a change in the given code paths, seen from an output folder under reports/:
+    /// a changed output is not dirty, a changed source file is.
     #[test]
     fn dirty_flag_ignores_reports_only() {
         let repo = std::env::temp_dir().join(format!("sandpile-gitinfo-{}", std::process::id()));
@@ -488,15 +489,19 @@ mod tests {
         git(&["init", "-q"]);
         git(&["add", "."]);
         git(&["commit", "-q", "-m", "x"]);
-        assert_eq!(git_info(&out).1, Some(false));
+        assert_eq!(git_info(&out, &["code.rs", "experiments"]).1, Some(false));
         std::fs::write(out.join("data.csv"), "2").unwrap();
         assert_eq!(
-            git_info(&out).1,
+            git_info(&out, &["code.rs", "experiments"]).1,
             Some(false),
             "a changed output is not dirty"
         );
         std::fs::write(repo.join("code.rs"), "b").unwrap();
-        assert_eq!(git_info(&out).1, Some(true), "a changed source file is");
+        assert_eq!(
+            git_info(&out, &["code.rs", "experiments"]).1,
+            Some(true),
+            "a changed source file is"
+        );
         let watched = git_watch_paths(&out);
         assert!(
             watched.iter().any(|p| p.ends_with(".git/HEAD"))
