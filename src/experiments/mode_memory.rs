@@ -346,27 +346,36 @@ impl Experiment for ModeMemory {
         }
         // The paper's reading: a mode rarely turns into the other one (memory), and CS mostly
         // stays CS.
-        // Same minus other share of the stops from a mode: multinomial error of a difference of
-        // two cells, sqrt((p1 + p2 - (p1 - p2)^2) / n).
+        // Same minus other share of the stops from a mode: the multinomial error of a difference
+        // of two cells, sqrt((p1 + p2 - (p1 - p2)^2) / n), for the text; the verdict's 95%
+        // interval adds the two cells' Wilson half-widths on each side (conservative: the cells
+        // are anticorrelated, and the sum of two standard deviations bounds their difference's),
+        // so that a handful of stops decides nothing (1 of 1: [-58, 100]%).
         let (p1, p2) = (pct(m.same) / 100.0, pct(m.other) / 100.0);
         let diff_se = 100.0 * ((p1 + p2 - (p1 - p2).powi(2)) / m.total as f64).sqrt();
-        doc.compare(
-            Comparison::claim(
-                "from a mode: same-mode share minus other-mode share",
-                "%",
-                pct(m.same) - pct(m.other),
-                Some(if m.total > 0 { diff_se } else { f64::NAN }),
-                "same mode 56% against the other mode 2%: the mode is remembered",
-                Rule::above(
-                    0.0,
-                    "the mode is remembered: more stops return to it than to the other",
-                ),
-            )
-            .with_note(format!(
-                "{} stops from a mode; multinomial error of the difference",
-                m.total
-            )),
+        let diff = pct(m.same) - pct(m.other);
+        let memory = Comparison::claim(
+            "from a mode: same-mode share minus other-mode share",
+            "%",
+            diff,
+            Some(if m.total > 0 { diff_se } else { f64::NAN }),
+            "same mode 56% against the other mode 2%: the mode is remembered",
+            Rule::above(
+                0.0,
+                "the mode is remembered: more stops return to it than to the other",
+            ),
         );
+        let memory = match (m.same.proportion, m.other.proportion) {
+            (Some(a), Some(b)) => memory.with_interval(
+                diff - (a.percent - a.ci95_low) - (b.ci95_high - b.percent),
+                diff + (a.ci95_high - a.percent) + (b.percent - b.ci95_low),
+            ),
+            _ => memory,
+        };
+        doc.compare(memory.with_note(format!(
+            "{} stops from a mode; 95% interval from the two cells' Wilson intervals",
+            m.total
+        )));
         let cs = c.competitive.proportion;
         let cs_claim = Comparison::claim(
             "from CS: CS share",
