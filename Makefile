@@ -48,6 +48,18 @@ speed-vs-error: build
 decide: build
 	./scripts/decide.sh
 
+# Artefact checks: each experiments/checks/<experiment>__<variant>.toml is one experiment re-run
+# under a variant of its $(PROFILE) profile (half dt, sleeping off, a longer warm-up), written to
+# reports/$(PROFILE)/checks/<experiment>__<variant>/; the report sets it beside the run.
+CHECKS = $(basename $(notdir $(wildcard experiments/checks/*.toml)))
+.PHONY: checks
+checks: build
+	@for c in $(CHECKS); do \
+	  $(SANDPILE) run $${c%%__*} --profile $(PROFILE) --config experiments/checks/$$c.toml \
+	    --out reports/$(PROFILE)/checks/$$c || exit 1; \
+	done
+	$(SANDPILE) report --profile $(PROFILE)
+
 clean-reports:
 	rm -rf reports/ci reports/paper
 

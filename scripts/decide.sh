@@ -26,7 +26,10 @@
 # without stopping anything.)
 set -u
 cd "$(dirname "$0")/.."
-QUEUE=${DECIDE_QUEUE:-"fig4 fig5 sleep-effect lifetime fig13 fig14 fig10 modes"}
+# `checks/<experiment>__<variant>` runs the artefact check experiments/checks/<...>.toml into
+# reports/decide/checks/<...>/ (src/experiment/checks.rs).
+CHECKS=$(for f in experiments/checks/*.toml; do [ -e "$f" ] && echo "checks/$(basename "$f" .toml)"; done)
+QUEUE=${DECIDE_QUEUE:-"fig4 fig5 sleep-effect lifetime fig13 fig14 fig10 $CHECKS modes"}
 EVERY=${DECIDE_COMMIT_EVERY:-600}
 COMMIT=${DECIDE_COMMIT:-1}
 BIN=${SANDPILE_BIN:-target/release/sandpile}
@@ -47,7 +50,10 @@ commit() {
   done
   echo "decide.sh: could not commit ($what)" >&2
 }
-FINISHED=(':(glob)reports/decide/*/tasks/*.csv.gz' ':(glob)reports/decide/*/tasks/cache-stamp.json')
+FINISHED=(':(glob)reports/decide/*/tasks/*.csv.gz' ':(glob)reports/decide/*/tasks/*.receipt.json'
+  ':(glob)reports/decide/*/tasks/cache-stamp.json' ':(glob)reports/decide/checks/*/tasks/*.csv.gz'
+  ':(glob)reports/decide/checks/*/tasks/*.receipt.json'
+  ':(glob)reports/decide/checks/*/tasks/cache-stamp.json')
 
 PIDFILE=reports/decide/.campaign.pid
 if [ "${1:-}" = checkpoint ]; then
@@ -94,7 +100,15 @@ trap 'on_stop INT' INT
 for name in $QUEUE; do
   start=$(date +%s)
   echo "$(date -u +%FT%TZ) $name: start"
-  SANDPILE_PROGRESS_EVERY=${SANDPILE_PROGRESS_EVERY:-300} nice -n 19 "$BIN" run "$name" --profile decide &
+  case $name in
+    checks/*)
+      c=${name#checks/}
+      args=(run "${c%%__*}" --profile decide --config "experiments/checks/$c.toml"
+        --out "reports/decide/checks/$c")
+      ;;
+    *) args=(run "$name" --profile decide) ;;
+  esac
+  SANDPILE_PROGRESS_EVERY=${SANDPILE_PROGRESS_EVERY:-300} nice -n 19 "$BIN" "${args[@]}" &
   child=$!
   while kill -0 "$child" 2>/dev/null; do
     for _ in $(seq "$EVERY"); do kill -0 "$child" 2>/dev/null || break; sleep 1; done

@@ -32,11 +32,12 @@
 //! on stdout), 1 run failure, 2 bad config or usage (also a merge with missing or stale shards),
 //! 3 verification mismatch, 4 missing dependency.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 
+use super::checks::CHECKS_DIR;
 use super::context::{Shard, TASKS_DIR};
 use super::cost::{
     calibrate, calibrate_3d, calibration_pile_3d_cached, throughput_3d_path,
@@ -458,19 +459,32 @@ pub fn list(args: &ListArgs, registry: &Registry) -> String {
     s
 }
 
+/// The directories directly below `dir` that hold a manifest, sorted.
+fn manifest_dirs(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut subdirs: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| ExperimentError::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join(MANIFEST_FILE).is_file())
+        .collect();
+    subdirs.sort();
+    Ok(subdirs)
+}
+
 /// `sandpile verify`: verifies `dir` (an experiment directory) or every experiment directory
-/// directly below it. Errors if any file is missing or changed, or if there is no manifest.
+/// directly below it and below its `checks/` (a profile's artefact checks). Errors if any file
+/// is missing or changed, or if there is no manifest.
 pub fn verify(args: &VerifyArgs) -> Result<Vec<VerifyReport>> {
     let dir = &args.dir;
     let reports = if dir.join(MANIFEST_FILE).is_file() {
         vec![verify_dir(dir)?]
     } else {
-        let mut subdirs: Vec<PathBuf> = std::fs::read_dir(dir)
-            .map_err(|e| ExperimentError::io(dir, e))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.join(MANIFEST_FILE).is_file())
-            .collect();
-        subdirs.sort();
+        let mut subdirs = manifest_dirs(dir)?;
+        // A profile's artefact checks (`checks/NAME`, runs of a variant config) are verified
+        // with it.
+        let checks = dir.join(CHECKS_DIR);
+        if checks.is_dir() {
+            subdirs.extend(manifest_dirs(&checks)?);
+        }
         if subdirs.is_empty() {
             return Err(ExperimentError::Usage(format!(
                 "no {MANIFEST_FILE} in {} or in its subdirectories",

@@ -73,6 +73,7 @@
 //! ```
 
 pub mod atomic;
+pub mod checks;
 pub mod cli;
 pub mod context;
 pub mod cost;

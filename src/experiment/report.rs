@@ -16,6 +16,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::atomic::write_atomic;
+use super::checks::{self, CheckRow};
 use super::cost::{reference_cpu_hours, REFERENCE_THROUGHPUT};
 use super::error::{ExperimentError, Result};
 use super::manifest::{verify, Manifest, VerifyReport, MANIFEST_FILE};
@@ -90,6 +91,17 @@ struct Done {
 struct Entry {
     exp: &'static dyn Experiment,
     status: Status,
+    /// The profile's artefact checks of this experiment beside its numbers ([`checks`]).
+    checks: Vec<CheckRow>,
+}
+
+/// The checks of claim `quantity` of experiment `name`, in one line; empty if none.
+fn check_line(entries: &[Entry], name: &str, quantity: &str) -> String {
+    entries
+        .iter()
+        .find(|e| e.exp.name() == name)
+        .map(|e| checks::summary_line(&e.checks, quantity))
+        .unwrap_or_default()
 }
 
 /// Why a decide-report section shows the quick run's claims.
@@ -148,7 +160,22 @@ fn collect(root: &Path, profile: Profile, exp: &'static dyn Experiment) -> Entry
             }
         }
     };
-    Entry { exp, status }
+    let checks = match &status {
+        Status::Done(d) => match &d.result {
+            Ok(Some(r)) => checks::rows(
+                r,
+                &d.manifest.config_profile_text,
+                &checks::collect(&root.join(profile.as_str()), exp.name()),
+            ),
+            _ => Vec::new(),
+        },
+        _ => Vec::new(),
+    };
+    Entry {
+        exp,
+        status,
+        checks,
+    }
 }
 
 /// Regenerates `<reports_root>/<profile>/index.html` and `index.md`. See the module docs.
@@ -186,6 +213,7 @@ pub fn build_report(
                             in_progress,
                             has_decide,
                         },
+                        checks: Vec::new(),
                     }
                 }
                 _ => entry,
@@ -585,6 +613,14 @@ fn render_html(entries: &[Entry], profile: Profile) -> String {
                 if !c.note.is_empty() {
                     let _ = write!(verdict, "<br><small>{}</small>", esc(&c.note));
                 }
+                let line = check_line(entries, exp.name(), &c.quantity);
+                if !line.is_empty() {
+                    let _ = write!(
+                        verdict,
+                        "<br><small><b>artefact checks</b> (check minus run): {}</small>",
+                        esc(&line)
+                    );
+                }
                 let _ = write!(
                     h,
                     "<tr><td><a href=\"#exp-{}\">{}</a></td><td>{}</td><td>{}</td>\
@@ -651,7 +687,7 @@ fn render_html(entries: &[Entry], profile: Profile) -> String {
                     esc(name)
                 );
             }
-            Status::Done(d) => html_section(&mut h, e.exp, d, profile),
+            Status::Done(d) => html_section(&mut h, e.exp, d, &e.checks, profile),
             Status::FromQuick {
                 in_progress,
                 has_decide,
@@ -673,7 +709,78 @@ fn render_html(entries: &[Entry], profile: Profile) -> String {
     h
 }
 
-fn html_section(h: &mut String, exp: &dyn Experiment, d: &Done, profile: Profile) {
+/// The section's artefact checks: each check's number beside the run's and the shift.
+fn html_checks(h: &mut String, rows: &[CheckRow]) {
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        h,
+        "<h3>Artefact checks</h3>\n<p class=\"meta\">{}</p>\n<table><tr><th>check</th>\
+         <th>changes</th><th>quantity</th><th>check</th><th>this run</th><th>shift</th>\
+         <th>verdict</th></tr>",
+        esc(CHECKS_TEXT)
+    );
+    for r in rows {
+        let _ = writeln!(
+            h,
+            "<tr><td>{}{}</td><td><small>{}</small></td><td>{}</td><td class=\"num\">{}</td>\
+             <td class=\"num\">{}</td><td class=\"num\">{}</td><td><span class=\"badge {}\">{}\
+             </span></td></tr>",
+            esc(&r.check),
+            if r.verified { "" } else { " (MODIFIED)" },
+            esc(&r.changes),
+            esc(&r.quantity),
+            esc(&r.check_value),
+            esc(&r.run_value),
+            esc(&r.shift_text()),
+            if r.shifts() { "bad" } else { "ok" },
+            r.verdict()
+        );
+    }
+    let _ = writeln!(h, "</table>");
+}
+
+/// What the artefact-check tables show.
+const CHECKS_TEXT: &str = "The same experiment run again under a variant of this profile \
+     (`experiments/checks/<check>.toml`, output in `checks/<check>/`): shift = check minus this \
+     run, errors added in quadrature (the two runs' trajectories part within a few collisions); \
+     'shifts' when its 95% interval (1.96 sigma) excludes zero.";
+
+/// The markdown table of [`html_checks`].
+fn md_checks(md: &mut String, rows: &[CheckRow]) {
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        md,
+        "**Artefact checks.** {CHECKS_TEXT}\n\n| check | changes | quantity | check | this run | \
+         shift | verdict |\n| --- | --- | --- | --- | --- | --- | --- |"
+    );
+    for r in rows {
+        let _ = writeln!(
+            md,
+            "| {}{} | {} | {} | {} | {} | {} | {} |",
+            md_cell(&r.check),
+            if r.verified { "" } else { " (MODIFIED)" },
+            md_cell(&r.changes),
+            md_cell(&r.quantity),
+            md_cell(&r.check_value),
+            md_cell(&r.run_value),
+            md_cell(&r.shift_text()),
+            r.verdict()
+        );
+    }
+    md.push('\n');
+}
+
+fn html_section(
+    h: &mut String,
+    exp: &dyn Experiment,
+    d: &Done,
+    checks: &[CheckRow],
+    profile: Profile,
+) {
     let m = &d.manifest;
     let name = exp.name();
     let (verified, vtext) = verify_text(&d.verify);
@@ -737,6 +844,7 @@ fn html_section(h: &mut String, exp: &dyn Experiment, d: &Done, profile: Profile
                 }
                 let _ = writeln!(h, "</table>");
             }
+            html_checks(h, checks);
             if !r.numbers.is_empty() {
                 let _ = writeln!(
                     h,
@@ -903,7 +1011,10 @@ fn render_markdown(entries: &[Entry], profile: Profile) -> String {
                     md_cell(c.paper.as_deref().unwrap_or("—")),
                     md_cell(&c.ours_text()),
                     md_cell(&c.rule_text()),
-                    md_cell(&c.verdict)
+                    md_cell(&match check_line(entries, exp.name(), &c.quantity) {
+                        l if l.is_empty() => c.verdict.clone(),
+                        l => format!("{}; artefact checks (check minus run): {l}", c.verdict),
+                    })
                 );
                 if undecided {
                     let _ = write!(md, " {} |", md_cell(&cost_to_decide(c)));
@@ -999,6 +1110,7 @@ fn render_markdown(entries: &[Entry], profile: Profile) -> String {
                             }
                             md.push('\n');
                         }
+                        md_checks(&mut md, &e.checks);
                         if !r.numbers.is_empty() {
                             let _ = writeln!(md, "| number | value |\n| --- | --- |");
                             for (k, v) in &r.numbers {

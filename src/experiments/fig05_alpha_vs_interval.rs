@@ -189,6 +189,7 @@ impl Experiment for Fig05 {
             warmup: p.warmup,
             sample_dt: p.sample_dt,
             grow: p.grow,
+            dt: None,
         };
         let mut sweep = Vec::new();
         for c in &p.curves {

@@ -40,6 +40,8 @@ pub struct SweepRuns {
     /// then being the replicas' decorrelation time ([`PileRun::observables_grown`]); None: each
     /// replica grows its own pile during its warm-up [sqrt(d/g)].
     pub grow: Option<f64>,
+    /// Time step [sqrt(d/g)]; None: the engine's default, t_c / 50 (a check's half dt sets it).
+    pub dt: Option<f64>,
 }
 
 impl SweepRuns {
@@ -53,7 +55,7 @@ impl SweepRuns {
             warmup: self.warmup,
             duration: point.duration,
             sample_dt: self.sample_dt,
-            dt: None,
+            dt: self.dt,
             sleep: point.sleep,
         }
     }
@@ -136,6 +138,10 @@ pub struct WidthSweep {
     /// being their decorrelation time ([`SweepRuns::grow`]) [sqrt(d/g)]. Default: none.
     #[serde(default)]
     pub grow: Option<f64>,
+    /// Time step [sqrt(d/g)]; must resolve a collision (the engine rejects a dt above its
+    /// stability limit). Default: the engine's t_c / 50, 2.0315e-4. An artefact check halves it.
+    #[serde(default)]
+    pub dt: Option<f64>,
 }
 
 impl WidthSweep {
@@ -171,6 +177,7 @@ impl WidthSweep {
             warmup: self.warmup,
             sample_dt: self.sample_dt,
             grow: self.grow,
+            dt: self.dt,
         };
         Ok((runs, points))
     }
@@ -184,13 +191,15 @@ impl WidthSweep {
             .map(|(w, r)| format!("w = {w}: {r}"))
             .collect();
         format!(
-            "replicas ({}) x {} sampled time units (after {} of warm-up{}) per width",
+            "replicas ({}) x {} sampled time units (after {} of warm-up{}) per width{}",
             reps.join(", "),
             self.duration,
             self.warmup,
             self.grow.map_or(String::new(), |g| format!(
                 ", branched from one pile grown for {g}"
-            ))
+            )),
+            self.dt
+                .map_or(String::new(), |dt| format!(", time step {dt}"))
         )
     }
 }
