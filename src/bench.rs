@@ -672,7 +672,7 @@ fn measure_all() -> Result<Vec<Row>, Box<dyn std::error::Error>> {
         // A restored state has no contact counts and no sleepers: its first feed sees no pile
         // (the grain is released H above the table, not above the pile) and every grain starts
         // awake, which made the first timed period about half as long as the others
-        // (`examples/rest_awake.rs`). One period untimed first, so that the timed ones are alike.
+        // (`benches/rest_awake.rs`). One period untimed first, so that the timed ones are alike.
         time_run(&mut scene, cfg.feed_interval)?;
         let steps = ((20.0 * k / n as f64) / base.world.dt).round().max(1.0) as u64;
         let rest = interleave_scene(n, &mut scene, slice, steps, |steps| {

@@ -1,15 +1,10 @@
 //! The command line: `sandpile run | list | verify | report | plan | merge | calibrate`, as clap
 //! structs and functions.
 //!
-//! The binary's `main` only supplies the registry:
+//! The binary (`src/main.rs`) flattens [`Command`] into its own subcommands and calls
+//! [`dispatch`] with the experiments' registry; [`ExperimentError::exit_code`] gives the exit code.
 //!
-//! ```ignore
-//! fn main() -> std::process::ExitCode {
-//!     sandpile::experiment::cli::main_with(&sandpile::experiments::registry())
-//! }
-//! ```
-//!
-//! - `sandpile run <name|target> [--profile ci|quick|paper] [--out DIR] [--threads N] [--fresh]
+//! - `sandpile run <name|target> [--profile ci|quick|decide|paper] [--out DIR] [--threads N] [--fresh]
 //!   [--with-deps] [--shard I/N] [--no-progress]` runs one experiment. The default output
 //!   directory is `<reports root>/<profile>/<name>/`, where the reports root is
 //!   `$SANDPILE_REPORTS_DIR` or else `<crate dir>/reports` (see [`reports_root`]); experiments it
@@ -33,7 +28,6 @@
 //! 3 verification mismatch, 4 missing dependency.
 
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand};
 
@@ -610,35 +604,6 @@ pub fn dispatch(cli: &Cli, registry: &Registry) -> Result<String> {
                 p.html.display(),
                 p.markdown.display()
             ))
-        }
-    }
-}
-
-/// A whole `main`: parses the process arguments, dispatches, prints the outcome, and maps errors
-/// to exit codes (see the module documentation).
-pub fn main_with(registry: &Registry) -> ExitCode {
-    let cli = Cli::parse();
-    match dispatch(&cli, registry) {
-        Ok(out) => {
-            if !out.is_empty() {
-                println!("{out}");
-            }
-            ExitCode::SUCCESS
-        }
-        Err(e) => {
-            let code = e.exit_code();
-            if code == 0 {
-                eprintln!("{e}");
-            } else {
-                eprintln!("error: {e}");
-                // Every variant's message already includes its direct source; print the rest.
-                let mut src = std::error::Error::source(&e).and_then(|s| s.source());
-                while let Some(s) = src {
-                    eprintln!("  caused by: {s}");
-                    src = s.source();
-                }
-            }
-            ExitCode::from(code)
         }
     }
 }

@@ -4,7 +4,7 @@
 //! (time units per wall second) and their observables' statistics.
 //!
 //! ```sh
-//! cargo run --release --example freeze_effect -- experiments/scene3d.toml WARMUP DURATION [CHUNK [DEPTH]]
+//! cargo bench --bench freeze_effect -- experiments/scene3d.toml WARMUP DURATION [CHUNK [DEPTH]]
 //! ```
 //! (CHUNK: time units per round-robin turn, default 10; DEPTH: `freeze.depth` [d], default the
 //! config default.)

@@ -3,7 +3,7 @@
 //! periods, watched at every integrated step without changing it (it only reads the state).
 //!
 //! ```sh
-//! cargo run --release --example rest_awake -- [PERIODS [TIME [WAKE_FORCE [DETAIL]]]]
+//! cargo bench --bench rest_awake -- [PERIODS [TIME [WAKE_FORCE [DETAIL]]]]
 //! ```
 //! PERIODS: feed periods of 80 to run (default 4, the bench's 320 time units); TIME, WAKE_FORCE:
 //! `sleep.time` and `sleep.wake_force` (defaults 1.0 and 0.3, the bench's); DETAIL: 1 (default)
