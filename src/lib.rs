@@ -16,6 +16,16 @@
 //! - [`interrupt`]: stop requests (SIGTERM, SIGINT) that the simulation loop turns into a
 //!   checkpoint, and the per-task clock that counts a resumed task's earlier sittings.
 //! - [`progress`]: the running tasks' simulated time, rate and ETA, printed every few seconds.
+//! - [`bench`]: `make bench`, our engine against LAMMPS on the same scenes, timed interleaved
+//!   (its binary is `src/bin/bench.rs`; probes of its scenes are in `benches/`).
+//!
+//! Around the crate: `src/main.rs` is the `sandpile` command line; `experiments/<name>.toml`
+//! holds each experiment's profiles (ci, quick, decide, paper) and the paper's numbers it is
+//! compared with, and `experiments/checks/` the artefact-check variants; `golden/` the insta
+//! snapshots of the ci profiles (`tests/golden.rs`); `reports/<profile>/` the generated output;
+//! `examples/` short uses of the library (a scene of one's own, the spectrum of a CSV column);
+//! `docs/model.md` the model with the paper's equation numbers and where each lives in the code,
+//! `docs/guide.md` the rest (including adding a figure: one module, one toml, one registry line).
 //!
 //! Units are the paper's: length d (the largest grain diameter), time sqrt(d/g), mass m (a grain
 //! of diameter d); energies in m g d.

@@ -11,7 +11,8 @@
 //! gathers all experiments of a profile into `reports/<profile>/index.html` and `index.md`;
 //! [`cli`] is the command line; [`golden`] condenses a run for insta snapshot tests;
 //! [`shard`] plans an experiment's tasks as independent shard commands and merges their outputs;
-//! [`cost`] estimates a run's cost from its tasks' sizes and a measured throughput.
+//! [`cost`] estimates a run's cost from its tasks' sizes and a measured throughput; [`checks`]
+//! compares the artefact-check variants (`experiments/checks/`) with the runs they vary.
 //!
 //! Guarantees:
 //! - **Deterministic**: seeds come from [`derive_seed`]`(experiment, point, replica)`; tasks run

@@ -10,7 +10,9 @@
 //!
 //! The page opens with how to regenerate everything, then a "paper vs this run" table of every
 //! comparison of every experiment, then one section per experiment. Experiments without outputs
-//! are listed as not run, with the command that runs them.
+//! are listed as not run, with the command that runs them. Artefact checks found under
+//! `reports/<profile>/checks/` ([`checks`]) get a table beside the claims they test: each
+//! variant's headline numbers against its base run's, with the shift and its error.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
