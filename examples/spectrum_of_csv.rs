@@ -16,7 +16,17 @@
 use sandpile::analysis::fit::{alpha_noise_floor, fit_power_law, FitWindow};
 use sandpile::analysis::spectrum::{log_bin, power_spectrum};
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> std::process::ExitCode {
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("spectrum_of_csv: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let (Some(path), Some(column)) = (args.first(), args.get(1)) else {
         return Err("usage: spectrum_of_csv FILE.csv COLUMN [F_LO F_HI]".into());
@@ -69,7 +79,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let fit = fit_power_law(&spectrum, window)?;
     let floor = alpha_noise_floor(&spectrum, window)?;
     println!(
-        "{column}: {} samples at dt = {dt}; over {} < f < {}: alpha = {:.2} +- {:.2} \
+        "{column}: {} samples at dt = {dt:.6}; over {} < f < {}: alpha = {:.2} +- {:.2} \
          ({} frequencies; error = max(fit {:.2}, noise floor {:.2}))",
         values.len(),
         window.f_lo,
