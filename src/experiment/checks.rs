@@ -14,11 +14,17 @@
 //! [`collect`] reads a profile's checks of one experiment; [`rows`] pairs each check's numbers
 //! with the run's by quantity and gives the shift, check minus run, with the two errors added
 //! in quadrature and a 95% (1.96 sigma) test; [`changes`] says in words what the check changed.
+//!
+//! A disagreement stands only if it survives its experiment's checks ([`undermines`]): every
+//! check that shifts any of the experiment's numbers beyond their errors must measure the
+//! disagreeing quantity too and disagree there as well. Otherwise the report calls the claim
+//! undecided and names the check: the run that disagrees rests on a setting that moves it, and
+//! the run without that setting does not decide.
 
 use std::path::Path;
 
 use super::manifest::{verify, Manifest, MANIFEST_FILE};
-use super::result::{value_with_error, ResultDoc, RESULT_FILE};
+use super::result::{value_with_error, ResultDoc, DISAGREES, RESULT_FILE};
 
 /// The directory below a profile's report directory that holds its checks.
 pub const CHECKS_DIR: &str = "checks";
@@ -114,6 +120,8 @@ pub struct CheckRow {
     pub shift: f64,
     /// The shift's one-sigma error.
     pub shift_err: f64,
+    /// The check's own verdict on the quantity (`reproduced`, `disagrees`, ...).
+    pub check_verdict: String,
     /// Whether every file of the check matches its manifest.
     pub verified: bool,
 }
@@ -174,11 +182,46 @@ pub fn rows(base: &ResultDoc, base_profile: &str, checks: &[CheckRun]) -> Vec<Ch
                 run_value: b.ours_text(),
                 shift: c.ours - b.ours,
                 shift_err: be.hypot(ce),
+                check_verdict: c.verdict.clone(),
                 verified: ch.verified,
             });
         }
     }
     out
+}
+
+/// Why the disagreement on `quantity` does not survive the checks in `rows` (all of one
+/// experiment), or `None` if it does: for each check that shifts some quantity beyond its error
+/// (in check order), the claim needs that check's own verdict on `quantity` to be `disagrees`;
+/// where it is not, or the check does not measure `quantity`, the reason names the check, what
+/// it changed and its shift.
+pub fn undermines(quantity: &str, rows: &[CheckRow]) -> Option<String> {
+    let mut names: Vec<&str> = rows.iter().map(|r| r.check.as_str()).collect();
+    names.dedup();
+    let mut reasons = Vec::new();
+    for name in names {
+        let of_check: Vec<&CheckRow> = rows.iter().filter(|r| r.check == name).collect();
+        let Some(moved) = of_check.iter().find(|r| r.shifts()) else {
+            continue;
+        };
+        match of_check.iter().find(|r| r.quantity == quantity) {
+            Some(r) if r.check_verdict == DISAGREES => {}
+            Some(r) => reasons.push(format!(
+                "{name} ({}) shifts it by {} to {}, where it is {}",
+                r.changes,
+                r.shift_text(),
+                r.check_value,
+                r.check_verdict
+            )),
+            None => reasons.push(format!(
+                "{name} ({}) shifts {} by {} and does not measure this claim",
+                moved.changes,
+                moved.quantity,
+                moved.shift_text()
+            )),
+        }
+    }
+    (!reasons.is_empty()).then(|| reasons.join("; "))
 }
 
 /// The checks of `quantity` among `rows`, in one line for the summary: `no_sleep: +0.05 ±
@@ -253,5 +296,43 @@ mod tests {
             ..r[0].clone()
         };
         assert!(big.shifts(), "1.0 +- 0.5 is 2 sigma away");
+    }
+
+    /// A disagreement stands only if every check that moves the experiment's numbers disagrees
+    /// on it too; a check that moves nothing leaves it alone.
+    #[test]
+    fn a_disagreement_survives_only_checks_that_disagree_too() {
+        let row = |check: &str, quantity: &str, shift: f64, verdict: &str| CheckRow {
+            check: check.into(),
+            changes: "sleep = false (run: true)".into(),
+            quantity: quantity.into(),
+            check_value: "2.7 ± 0.2".into(),
+            run_value: "2.1 ± 0.1".into(),
+            shift,
+            shift_err: 0.2,
+            check_verdict: verdict.into(),
+            verified: true,
+        };
+        let still = [row("long_warmup", "T_a", 0.1, "undecided")];
+        assert_eq!(undermines("T_a", &still), None, "0.1 +- 0.2 moves nothing");
+        let agrees = [row("no_sleep", "T_a", 0.6, DISAGREES)];
+        assert_eq!(
+            undermines("T_a", &agrees),
+            None,
+            "moved, but disagrees there too"
+        );
+        let moved = [
+            row("long_warmup", "T_a", 0.1, "undecided"),
+            row("no_sleep", "T_a", 0.6, "undecided"),
+        ];
+        let why = undermines("T_a", &moved).expect("moved to an undecided value");
+        assert!(why.starts_with("no_sleep (sleep = false (run: true)) shifts it by +0.60"));
+        assert!(why.ends_with("where it is undecided"), "{why}");
+        let other = [row("no_sleep", "T_a, w = 20", 0.6, "undecided")];
+        let why = undermines("T_a(80) - T_a(20)", &other).expect("unmeasured by the check");
+        assert!(
+            why.contains("shifts T_a, w = 20 by +0.60 and does not measure"),
+            "{why}"
+        );
     }
 }

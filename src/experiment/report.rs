@@ -162,13 +162,27 @@ fn collect(root: &Path, profile: Profile, exp: &'static dyn Experiment) -> Entry
             }
         }
     };
-    let checks = match &status {
-        Status::Done(d) => match &d.result {
-            Ok(Some(r)) => checks::rows(
-                r,
-                &d.manifest.config_profile_text,
-                &checks::collect(&root.join(profile.as_str()), exp.name()),
-            ),
+    let mut status = status;
+    let checks = match &mut status {
+        Status::Done(d) => match &mut d.result {
+            Ok(Some(r)) => {
+                let rows = checks::rows(
+                    r,
+                    &d.manifest.config_profile_text,
+                    &checks::collect(&root.join(profile.as_str()), exp.name()),
+                );
+                // A disagreement that a check moves, and does not confirm, is not decided.
+                for c in &mut r.comparisons {
+                    if c.verdict == DISAGREES {
+                        if let Some(why) = checks::undermines(&c.quantity, &rows) {
+                            c.verdict = UNDECIDED.to_string();
+                            c.scale_to_decide = None;
+                            c.artefact = Some(why);
+                        }
+                    }
+                }
+                rows
+            }
             _ => Vec::new(),
         },
         _ => Vec::new(),
@@ -393,6 +407,12 @@ fn counts(rows: &[(&'static dyn Experiment, &Comparison)]) -> [usize; 3] {
 pub fn cost_to_decide(c: &Comparison) -> String {
     if c.verdict != UNDECIDED {
         return String::new();
+    }
+    if let Some(why) = &c.artefact {
+        return format!(
+            "disagreed, but an artefact check leaves it open: {why}; a decide run with the \
+             check's setting decides it"
+        );
     }
     match (c.scale_to_decide, c.interval) {
         (Some(s), _) => {
@@ -986,7 +1006,8 @@ fn render_markdown(entries: &[Entry], profile: Profile) -> String {
             md,
             "A claim is decided when our 95% interval lies wholly inside its rule's region \
              (reproduced) or wholly outside it (disagrees); an interval that holds both is \
-             undecided. Costs to decide assume the error falls as 1/sqrt(replicas x length), at \
+             undecided, and so is a disagreement that an artefact check (below) moves without \
+             disagreeing itself. Costs to decide assume the error falls as 1/sqrt(replicas x length), at \
              {:.2e} (2D) and {:.2e} (3D) grain-steps per core-second (an upper bound: sleeping \
              grains cost less).\n",
             REFERENCE_THROUGHPUT[0], REFERENCE_THROUGHPUT[1]

@@ -226,6 +226,11 @@ pub struct Comparison {
     /// Anything a reader needs to judge the verdict (fit range, number of series).
     #[serde(default)]
     pub note: String,
+    /// Set by the report, never by an experiment: why an artefact check leaves a disagreement
+    /// undecided (a check that shifts the experiment's numbers beyond their errors and does not
+    /// disagree itself; [`crate::experiment::checks::undermines`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub artefact: Option<String>,
 }
 
 impl Comparison {
@@ -256,6 +261,7 @@ impl Comparison {
             check: false,
             points: Vec::new(),
             note: String::new(),
+            artefact: None,
         };
         c.interval = c.default_interval();
         c.redecide();
@@ -336,6 +342,7 @@ impl Comparison {
             check: false,
             points: Vec::new(),
             note: String::new(),
+            artefact: None,
         }
     }
 
