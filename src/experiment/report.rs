@@ -203,8 +203,27 @@ pub fn build_report(
     let entries: Vec<Entry> = registry
         .iter()
         .map(|e| {
-            let entry = collect(reports_root, profile, e);
-            if profile != Profile::Decide || matches!(entry.status, Status::Done(_)) {
+            let mut entry = collect(reports_root, profile, e);
+            if profile != Profile::Decide {
+                return entry;
+            }
+            if let Status::Done(d) = &mut entry.status {
+                // A decide run may cover only some of the experiment's claims (Fig. 10: T = 80);
+                // the rest keep the quick run's verdicts and costs, marked.
+                if let Ok(Some(r)) = &mut d.result {
+                    if let Status::Done(quick) = collect(reports_root, Profile::Quick, e).status {
+                        if let Ok(Some(q)) = quick.result {
+                            let have: Vec<String> =
+                                r.comparisons.iter().map(|c| c.quantity.clone()).collect();
+                            for mut c in q.comparisons {
+                                if !have.contains(&c.quantity) {
+                                    c.quantity.push_str(FROM_QUICK);
+                                    r.comparisons.push(c);
+                                }
+                            }
+                        }
+                    }
+                }
                 return entry;
             }
             // The decide report answers for every claim: one without a decide run yet keeps
