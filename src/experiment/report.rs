@@ -178,6 +178,10 @@ fn collect(root: &Path, profile: Profile, exp: &'static dyn Experiment) -> Entry
                             c.verdict = UNDECIDED.to_string();
                             c.scale_to_decide = None;
                             c.artefact = Some(why);
+                            c.note.push_str(
+                                "; disagreed, but not beyond its artefact checks (this \
+                                 section's check table)",
+                            );
                         }
                     }
                 }
@@ -450,6 +454,18 @@ pub fn cost_to_decide(c: &Comparison) -> String {
     }
 }
 
+/// How a claim is decided and priced, under the summary's counts.
+fn decision_text() -> String {
+    format!(
+        "A claim is decided when our 95% interval lies wholly inside its rule's region \
+         (reproduced) or wholly outside it (disagrees); an interval that holds both is undecided, \
+         and so is a disagreement that an artefact check moves without disagreeing itself. Costs \
+         to decide assume the error falls as 1/sqrt(replicas x length), at {:.2e} (2D) and \
+         {:.2e} (3D) grain-steps per core-second (an upper bound: sleeping grains cost less).",
+        REFERENCE_THROUGHPUT[0], REFERENCE_THROUGHPUT[1]
+    )
+}
+
 /// The summary's lead: the counts of the paper's claims and of our own checks.
 fn tally(rows: &[(&'static dyn Experiment, &Comparison)]) -> String {
     let claims: Vec<_> = rows
@@ -600,7 +616,8 @@ fn render_html(entries: &[Entry], profile: Profile) -> String {
          directory. Runs are deterministic (seeds derive from experiment, parameter point and \
          replica) and resumable (finished tasks are cached). Profiles: <code>ci</code> (seconds), \
          <code>quick</code> (the paper's qualitative results in under 30 minutes on 2 cores), \
-         <code>paper</code> (the paper's sizes).</p>"
+         <code>decide</code> (the least computation that decides each claim, run here over \
+         several sittings), <code>paper</code> (the paper's sizes).</p>"
     );
     let _ = writeln!(
         h,
@@ -633,6 +650,7 @@ fn render_html(entries: &[Entry], profile: Profile) -> String {
     } else {
         let lead = tally(&rows).replace("**", "");
         let _ = writeln!(h, "<p class=\"meta\">{}.</p>", esc(&lead));
+        let _ = writeln!(h, "<p>{}</p>", esc(&decision_text()));
         for (heading, group) in summary_groups(&rows) {
             if group.is_empty() {
                 continue;
@@ -1021,16 +1039,7 @@ fn render_markdown(entries: &[Entry], profile: Profile) -> String {
         let _ = writeln!(md, "No experiment has results yet.");
     } else {
         let _ = writeln!(md, "{}.\n", tally(&rows));
-        let _ = writeln!(
-            md,
-            "A claim is decided when our 95% interval lies wholly inside its rule's region \
-             (reproduced) or wholly outside it (disagrees); an interval that holds both is \
-             undecided, and so is a disagreement that an artefact check (below) moves without \
-             disagreeing itself. Costs to decide assume the error falls as 1/sqrt(replicas x length), at \
-             {:.2e} (2D) and {:.2e} (3D) grain-steps per core-second (an upper bound: sleeping \
-             grains cost less).\n",
-            REFERENCE_THROUGHPUT[0], REFERENCE_THROUGHPUT[1]
-        );
+        let _ = writeln!(md, "{}\n", decision_text());
         for (heading, group) in summary_groups(&rows) {
             if group.is_empty() {
                 continue;
