@@ -331,7 +331,7 @@ mod tests {
         let other = [row("no_sleep", "T_a, w = 20", 0.6, "undecided")];
         let why = undermines("T_a(80) - T_a(20)", &other).expect("unmeasured by the check");
         assert!(
-            why.contains("shifts T_a, w = 20 by +0.60 and does not measure"),
+            why.contains("shifts T_a, w = 20 by +0.60 ± 0.20 and does not measure"),
             "{why}"
         );
     }
