@@ -16,9 +16,17 @@ pub const CODE_PATHS: [&str; 6] = [
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// Runs `git -C dir ARGS`; its trimmed stdout if it succeeded.
+/// Runs `git -C dir ARGS`; its trimmed stdout if it succeeded. `--no-optional-locks` keeps
+/// `git status` from rewriting the index, which the build script watches: without it, the first
+/// build of a fresh clone touched the index and the next `cargo run` built the crate again.
 fn git(dir: &Path, args: &[&str]) -> Option<String> {
-    let out = Command::new("git").arg("-C").arg(dir).args(args).output().ok()?;
+    let out = Command::new("git")
+        .arg("--no-optional-locks")
+        .arg("-C")
+        .arg(dir)
+        .args(args)
+        .output()
+        .ok()?;
     out.status
         .success()
         .then(|| String::from_utf8_lossy(&out.stdout).trim().to_string())
