@@ -261,6 +261,17 @@ impl Experiment for Lifetime {
             );
         }
         doc.number("T_a_mean_over_w", m);
+        doc.notes.push(
+            if sweep.sleep {
+                "sleeping on: resting grains are put to sleep between feeds, which shortens the \
+             avalanches (docs/model.md, I18), so this profile's T_a is not a measurement of the \
+             paper's"
+            } else {
+                "sleeping off: no grain is ever put to sleep (sleeping shortens the avalanches: \
+             docs/model.md, I18)"
+            }
+            .to_string(),
+        );
         if ta.iter().any(|t| !t.is_finite()) {
             doc.notes
                 .push("a width without any complete avalanche has no T_a (NaN)".to_string());

@@ -191,7 +191,7 @@ impl WidthSweep {
             .map(|(w, r)| format!("w = {w}: {r}"))
             .collect();
         format!(
-            "replicas ({}) x {} sampled time units (after {} of warm-up{}) per width{}",
+            "replicas ({}) x {} sampled time units (after {} of warm-up{}) per width{}; sleeping {}",
             reps.join(", "),
             self.duration,
             self.warmup,
@@ -199,7 +199,12 @@ impl WidthSweep {
                 ", branched from one pile grown for {g}"
             )),
             self.dt
-                .map_or(String::new(), |dt| format!(", time step {dt}"))
+                .map_or(String::new(), |dt| format!(", time step {dt}")),
+            if self.sleep {
+                "on (resting grains put to sleep)"
+            } else {
+                "off"
+            }
         )
     }
 }
