@@ -759,6 +759,66 @@ fn decide_report_falls_back_to_the_quick_run() {
     fs::remove_dir_all(&root).unwrap();
 }
 
+/// A run made with an earlier profile than `experiments/` holds no longer answers for its
+/// experiment: the decide report falls back to the quick run and says why; the quick report
+/// marks the claims and says so.
+#[test]
+fn report_tells_a_run_made_with_an_earlier_profile() {
+    let (root, exps) = setup("report-stale");
+    let decide = "\n[decide]\nperiods = [1.0, 4.0]\nreplicas = 3\nn_steps = 300\n";
+    fs::write(exps.join("demo_walk.toml"), format!("{DEMO_TOML}{decide}")).unwrap();
+    let walk: &'static DemoWalk = DemoWalk::new("demo_walk").leak();
+    let reg = Registry::new(vec![walk, &DemoSummary]).unwrap();
+    for profile in [Profile::Quick, Profile::Decide] {
+        let mut o = options(&root, &exps, "demo_walk", 2);
+        o.profile = profile;
+        o.out_dir = root
+            .join("reports")
+            .join(profile.as_str())
+            .join("demo_walk");
+        run_experiment_with(walk, &o).unwrap();
+    }
+    let reports = root.join("reports");
+    let md = |profile| {
+        let paths = build_report_with(&reports, &exps, profile, &reg).unwrap();
+        fs::read_to_string(paths.markdown).unwrap()
+    };
+    let fresh = md(Profile::Decide);
+    assert!(fresh.contains("| msd ratio |"), "{fresh}");
+    assert!(!fresh.contains("[quick run]") && !fresh.contains("earlier"));
+    // A comment does not change the profile; a value does.
+    fs::write(
+        exps.join("demo_walk.toml"),
+        format!("# a comment\n{DEMO_TOML}{decide}"),
+    )
+    .unwrap();
+    assert_eq!(md(Profile::Decide), fresh);
+    fs::write(
+        exps.join("demo_walk.toml"),
+        format!("{DEMO_TOML}{}", decide.replace("300", "301")),
+    )
+    .unwrap();
+    let stale = md(Profile::Decide);
+    assert!(stale.contains("| msd ratio [quick run] |"), "{stale}");
+    assert!(
+        stale.contains("was made with an earlier [decide] profile of demo_walk.toml"),
+        "{stale}"
+    );
+    assert!(md(Profile::Quick).contains("| msd ratio |"));
+    fs::write(
+        exps.join("demo_walk.toml"),
+        format!(
+            "{}{decide}",
+            DEMO_TOML.replace("n_steps = 1000", "n_steps = 999")
+        ),
+    )
+    .unwrap();
+    let quick = md(Profile::Quick);
+    assert!(quick.contains("| msd ratio [earlier profile] |"), "{quick}");
+    assert!(quick.contains("**This run was made with an earlier [quick] profile"));
+    fs::remove_dir_all(&root).unwrap();
+}
+
 #[test]
 fn golden_summary_matches_snapshot() {
     let (root, exps) = setup("golden");

@@ -97,7 +97,7 @@ pub use cost::{scene_size, Estimate, TaskSize, Throughput, Throughputs};
 pub use error::ExperimentError;
 pub use manifest::{verify, Manifest, VerifyReport};
 pub use profile::{experiments_dir, ExperimentConfig, Profile};
-pub use report::{build_report, reports_root};
+pub use report::{build_report, build_report_with, reports_root};
 pub use result::{Comparison, ResultDoc, Rule, EXPONENT_TOLERANCE};
 pub use runner::{run_experiment, run_experiment_with, Experiment, Registry, RunOptions};
 pub use seed::derive_seed;

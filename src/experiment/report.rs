@@ -71,12 +71,13 @@ enum Status {
     NotRun,
     Incomplete,
     Done(Box<Done>),
-    /// In the decide report: no complete decide run (`in_progress` if one was started), so the
-    /// claims come from the quick run, marked as such.
+    /// In the decide report: no complete decide run of the current profile, so the claims come
+    /// from the quick run, marked as such; `why` says why ([`from_quick_text`]), `running` if a
+    /// decide run was started.
     FromQuick {
         done: Box<Done>,
-        in_progress: bool,
-        has_decide: bool,
+        why: String,
+        running: bool,
     },
 }
 
@@ -85,6 +86,9 @@ const FROM_QUICK: &str = " [quick run]";
 
 struct Done {
     manifest: Manifest,
+    /// Why the run no longer answers for its experiment, if it does not: it was made with
+    /// another profile than `experiments/` holds now ([`stale_reason`]).
+    stale: Option<String>,
     result: std::result::Result<Option<ResultDoc>, String>,
     verify: std::result::Result<VerifyReport, String>,
     svgs: Vec<(String, String)>,
@@ -106,9 +110,22 @@ fn check_line(entries: &[Entry], name: &str, quantity: &str) -> String {
         .unwrap_or_default()
 }
 
-/// Why a decide-report section shows the quick run's claims.
-fn from_quick_text(exp: &dyn Experiment, in_progress: bool, has_decide: bool) -> String {
+/// Why a decide-report section shows the quick run's claims: its decide run is in progress
+/// (`in_progress`), or made with an earlier profile (`stale`, why), or queued, or there is no
+/// decide profile.
+fn from_quick_text(
+    exp: &dyn Experiment,
+    in_progress: bool,
+    stale: Option<&str>,
+    has_decide: bool,
+) -> String {
     let resume = command_for(exp, Profile::Decide);
+    if let Some(why) = stale {
+        return format!(
+            "Its decide run {why}, so its claims no longer count; the current profile's run \
+             is in progress or queued (`{resume}`)."
+        );
+    }
     match (in_progress, has_decide) {
         (true, _) => format!("Its decide run is in progress (`{resume}` resumes it)."),
         (false, true) => format!("Its decide run is queued, not started (`{resume}`)."),
@@ -123,9 +140,49 @@ fn command_for(exp: &dyn Experiment, profile: Profile) -> String {
     format!("make {} PROFILE={profile}", exp.target())
 }
 
-fn collect(root: &Path, profile: Profile, exp: &'static dyn Experiment) -> Entry {
+/// Why the run behind `manifest` no longer answers for `exp` at `profile`: it was made with a
+/// profile table other than the one `experiments/<name>.toml` holds now (a rerun would not
+/// reuse its tasks). None if it matches, or if the current config cannot be read (an
+/// experiment outside `experiments`, a test's): then there is nothing to tell it by.
+fn stale_reason(
+    experiments: &Path,
+    exp: &dyn Experiment,
+    profile: Profile,
+    manifest: &Manifest,
+) -> Option<String> {
+    let now = super::profile::ExperimentConfig::load(experiments, exp.name(), profile).ok()?;
+    let short = |h: &str| h[..h.len().min(12)].to_string();
+    (now.profile_sha256 != manifest.config_sha256).then(|| {
+        format!(
+            "was made with an earlier [{profile}] profile of {} (config {}, now {})",
+            now.file
+                .file_name()
+                .map_or_else(String::new, |f| f.to_string_lossy().into_owned()),
+            short(&manifest.config_sha256),
+            short(&now.profile_sha256)
+        )
+    })
+}
+
+/// Appends [`FROM_QUICK`] to the quantity of each of `comparisons`: claims the decide report
+/// takes from the quick run.
+fn mark_from_quick<'a>(comparisons: impl IntoIterator<Item = &'a mut Comparison>) {
+    for c in comparisons {
+        c.quantity.push_str(FROM_QUICK);
+    }
+}
+
+/// The mark of a claim whose run was made with an earlier profile ([`stale_reason`]).
+const STALE: &str = " [earlier profile]";
+
+fn collect(
+    root: &Path,
+    experiments: &Path,
+    profile: Profile,
+    exp: &'static dyn Experiment,
+) -> Entry {
     let dir = experiment_dir(root, profile, exp.name());
-    let status = if !dir.join(MANIFEST_FILE).is_file() {
+    let mut status = if !dir.join(MANIFEST_FILE).is_file() {
         if dir.is_dir() {
             Status::Incomplete
         } else {
@@ -135,13 +192,19 @@ fn collect(root: &Path, profile: Profile, exp: &'static dyn Experiment) -> Entry
         match Manifest::read(&dir) {
             Err(_) => Status::Incomplete,
             Ok(manifest) => {
-                let result = if manifest.file(RESULT_FILE).is_some() {
+                let stale = stale_reason(experiments, exp, profile, &manifest);
+                let mut result = if manifest.file(RESULT_FILE).is_some() {
                     ResultDoc::read(&dir.join(RESULT_FILE))
                         .map(Some)
                         .map_err(|e| e.to_string())
                 } else {
                     Ok(None)
                 };
+                if let (Some(_), Ok(Some(r))) = (&stale, &mut result) {
+                    for c in &mut r.comparisons {
+                        c.quantity.push_str(STALE);
+                    }
+                }
                 let verify = verify(&dir).map_err(|e| e.to_string());
                 let svgs = manifest
                     .files
@@ -155,6 +218,7 @@ fn collect(root: &Path, profile: Profile, exp: &'static dyn Experiment) -> Entry
                     .collect();
                 Status::Done(Box::new(Done {
                     manifest,
+                    stale,
                     result,
                     verify,
                     svgs,
@@ -162,7 +226,6 @@ fn collect(root: &Path, profile: Profile, exp: &'static dyn Experiment) -> Entry
             }
         }
     };
-    let mut status = status;
     let checks = match &mut status {
         Status::Done(d) => match &mut d.result {
             Ok(Some(r)) => {
@@ -204,54 +267,66 @@ pub fn build_report(
     profile: Profile,
     registry: &Registry,
 ) -> Result<ReportPaths> {
+    build_report_with(
+        reports_root,
+        &super::profile::experiments_dir(),
+        profile,
+        registry,
+    )
+}
+
+/// [`build_report`] with the experiments' configs read from `experiments` (to tell a run made
+/// with an earlier profile, [`stale_reason`]).
+pub fn build_report_with(
+    reports_root: &Path,
+    experiments: &Path,
+    profile: Profile,
+    registry: &Registry,
+) -> Result<ReportPaths> {
     let entries: Vec<Entry> = registry
         .iter()
         .map(|e| {
-            let mut entry = collect(reports_root, profile, e);
+            let mut entry = collect(reports_root, experiments, profile, e);
             if profile != Profile::Decide {
                 return entry;
             }
-            if let Status::Done(d) = &mut entry.status {
+            let stale = match &entry.status {
+                Status::Done(d) => d.stale.clone(),
+                _ => None,
+            };
+            if let (Status::Done(d), None) = (&mut entry.status, &stale) {
                 // A decide run may cover only some of the experiment's claims (Fig. 10: T = 80);
                 // the rest keep the quick run's verdicts and costs, marked.
                 if let Ok(Some(r)) = &mut d.result {
-                    if let Status::Done(quick) = collect(reports_root, Profile::Quick, e).status {
-                        if let Ok(Some(q)) = quick.result {
-                            let have: Vec<String> =
-                                r.comparisons.iter().map(|c| c.quantity.clone()).collect();
-                            for mut c in q.comparisons {
-                                if !have.contains(&c.quantity) {
-                                    c.quantity.push_str(FROM_QUICK);
-                                    r.comparisons.push(c);
-                                }
-                            }
-                        }
+                    let quick = experiment_dir(reports_root, Profile::Quick, e.name());
+                    if let Ok(mut q) = ResultDoc::read(&quick.join(RESULT_FILE)) {
+                        let have: Vec<String> =
+                            r.comparisons.iter().map(|c| c.quantity.clone()).collect();
+                        q.comparisons.retain(|c| !have.contains(&c.quantity));
+                        mark_from_quick(&mut q.comparisons);
+                        r.comparisons.append(&mut q.comparisons);
                     }
                 }
                 return entry;
             }
-            // The decide report answers for every claim: one without a decide run yet keeps
-            // the quick run's verdict and cost to decide, marked.
-            let in_progress = matches!(entry.status, Status::Incomplete);
-            let has_decide = super::profile::has_profile(
-                &super::profile::experiments_dir(),
-                e.name(),
-                Profile::Decide,
-            );
-            match collect(reports_root, Profile::Quick, e).status {
+            // The decide report answers for every claim: one without a decide run of the
+            // current profile keeps the quick run's verdict and cost to decide, marked.
+            let running = matches!(entry.status, Status::Incomplete) || stale.is_some();
+            let has_decide = super::profile::has_profile(experiments, e.name(), Profile::Decide);
+            match collect(reports_root, experiments, Profile::Quick, e).status {
                 Status::Done(mut done) => {
                     if let Ok(Some(r)) = &mut done.result {
-                        for c in &mut r.comparisons {
-                            c.quantity.push_str(FROM_QUICK);
-                        }
+                        mark_from_quick(&mut r.comparisons);
                     }
+                    let why = from_quick_text(
+                        e,
+                        matches!(entry.status, Status::Incomplete),
+                        stale.as_deref(),
+                        has_decide,
+                    );
                     Entry {
                         exp: e,
-                        status: Status::FromQuick {
-                            done,
-                            in_progress,
-                            has_decide,
-                        },
+                        status: Status::FromQuick { done, why, running },
                         checks: Vec::new(),
                     }
                 }
@@ -708,9 +783,7 @@ fn render_html(entries: &[Entry], profile: Profile) -> String {
             Status::Done(_) => "",
             Status::Incomplete => " (incomplete)",
             Status::NotRun => " (not run)",
-            Status::FromQuick {
-                in_progress: true, ..
-            } => " (running; quick's claims meanwhile)",
+            Status::FromQuick { running: true, .. } => " (running; quick's claims meanwhile)",
             Status::FromQuick { .. } => " (no decide run; quick's claims)",
         };
         let _ = writeln!(
@@ -747,16 +820,12 @@ fn render_html(entries: &[Entry], profile: Profile) -> String {
                 );
             }
             Status::Done(d) => html_section(&mut h, e.exp, d, &e.checks, profile),
-            Status::FromQuick {
-                in_progress,
-                has_decide,
-                ..
-            } => {
+            Status::FromQuick { why, .. } => {
                 let _ = writeln!(
                     h,
                     "<p class=\"notrun\">{} Its claims in the summary are the quick run's, marked \
                      <i>{}</i>: see <a href=\"../quick/index.html#exp-{}\">the quick report</a>.</p>",
-                    esc(&from_quick_text(e.exp, *in_progress, *has_decide)),
+                    esc(why),
                     esc(FROM_QUICK.trim()),
                     esc(name)
                 );
@@ -862,6 +931,16 @@ fn html_section(
         if verified { "ok" } else { "bad" },
         esc(&vtext)
     );
+    if let Some(why) = &d.stale {
+        let _ = writeln!(
+            h,
+            "<p class=\"notrun\">This run {}: its claims, marked <i>{}</i>, no longer answer for \
+             the experiment. Rerun with <code>{}</code>.</p>",
+            esc(why),
+            esc(STALE.trim()),
+            esc(&command_for(exp, profile))
+        );
+    }
     let _ = writeln!(
         h,
         "<p class=\"meta\">Regenerate: <code>{}</code></p>",
@@ -1097,16 +1176,12 @@ fn render_markdown(entries: &[Entry], profile: Profile) -> String {
                     command_for(e.exp, profile)
                 );
             }
-            Status::FromQuick {
-                in_progress,
-                has_decide,
-                ..
-            } => {
+            Status::FromQuick { why, .. } => {
                 let _ = writeln!(
                     md,
                     "{} Its claims in the summary are the quick run's, marked *{}*: see [the \
                      quick report](../quick/index.md#{name}).",
-                    from_quick_text(e.exp, *in_progress, *has_decide),
+                    why,
                     FROM_QUICK.trim()
                 );
             }
@@ -1132,6 +1207,15 @@ fn render_markdown(entries: &[Entry], profile: Profile) -> String {
                     vtext,
                     command_for(e.exp, profile)
                 );
+                if let Some(why) = &d.stale {
+                    let _ = writeln!(
+                        md,
+                        "**This run {why}**: its claims, marked *{}*, no longer answer for the \
+                         experiment. Rerun with `{}`.\n",
+                        STALE.trim(),
+                        command_for(e.exp, profile)
+                    );
+                }
                 if let Ok(Some(r)) = &d.result {
                     if !r.summary.is_empty() {
                         let _ = writeln!(md, "{}\n", r.summary);
