@@ -41,9 +41,15 @@ commit() {
   [ "$COMMIT" = 1 ] || return 0
   local what=$1
   shift
-  [ -n "$(git status --porcelain -- "$@")" ] || return 0
+  # Only the pathspecs that match a change: git add and commit refuse one that matches nothing
+  # (no check has run yet, say).
+  local specs=() s
+  for s in "$@"; do
+    [ -n "$(git status --porcelain -- "$s")" ] && specs+=("$s")
+  done
+  [ ${#specs[@]} -gt 0 ] || return 0
   for _ in 1 2 3 4 5; do
-    if git add -A -- "$@" && git commit -q -m "decide: $what" -- "$@"; then
+    if git add -A -- "${specs[@]}" && git commit -q -m "decide: $what" -- "${specs[@]}"; then
       return 0
     fi
     sleep 5
