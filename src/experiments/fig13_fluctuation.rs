@@ -138,32 +138,21 @@ impl Experiment for Fig13 {
             doc.number(format!("f_w{w}"), f[k]);
             doc.number(format!("f_w{w}_first_half"), f_half[k]);
         }
-        let last = f.len() - 1;
-        doc.compare(
-            Comparison::claim(
-                "f(w) increasing with w",
-                "",
-                f[last] - f[0],
-                Some(f_err[last].hypot(f_err[0])),
-                "grows with w",
-                Rule::above(0.0, "f grows with w: f(largest w) - f(smallest w) > 0"),
-            )
-            .from_points([
-                format!("w={}", sweep.widths[last]),
-                format!("w={}", sweep.widths[0]),
-            ])
-            .with_dof(
-                sweep.replicas[last]
-                    .min(sweep.replicas[0])
-                    .saturating_sub(1) as usize,
-            )
-            .with_note(format!(
+        if let Some(c) = sweep.largest_minus_smallest(
+            "f(w) increasing with w",
+            "",
+            &f,
+            &f_err,
+            "grows with w",
+            Rule::above(0.0, "f grows with w: f(largest w) - f(smallest w) > 0"),
+        ) {
+            doc.compare(c.with_note(format!(
                 "ours: f at the largest w minus f at the smallest, errors over replicas; f rises \
                  at every step in w: {}; {}",
                 increasing(&f),
                 sweep.note()
-            )),
-        );
+            )));
+        }
         for (k, reps) in tables.iter().enumerate() {
             let w = sweep.widths[k];
             if let Some(c) =

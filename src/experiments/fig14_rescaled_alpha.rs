@@ -321,6 +321,13 @@ impl Experiment for Fig14 {
              fit errors of alpha"
                 .to_string(),
         );
+        // Whether the T_a runs put resting grains to sleep (it shortens the avalanches), as the
+        // lifetime result says.
+        let ta_doc = ctx.read_dependency_result(LIFETIME)?;
+        if let Some(sleeping) = ta_doc.notes.iter().find(|n| n.starts_with("sleeping ")) {
+            doc.notes
+                .push(format!("T_a from the lifetime runs, {sleeping}"));
+        }
         ctx.write_result(&doc)?;
         Ok(())
     }

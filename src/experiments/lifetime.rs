@@ -226,39 +226,25 @@ impl Experiment for Lifetime {
         }
         let found: Vec<f64> = ta.iter().copied().filter(|t| t.is_finite()).collect();
         let (m, _) = mean_sem(&found);
-        let last = ta.len() - 1;
+        let rule = Rule::near(
+            0.0,
+            paper.independent_within,
+            format!(
+                "T_a independent of w: |T_a(largest w) - T_a(smallest w)| < {}",
+                paper.independent_within
+            ),
+        );
+        let (first, last) = (sweep.widths[0], sweep.widths[sweep.widths.len() - 1]);
         // One width (an artefact check, say) has no width dependence to compare.
-        if last > 0 {
-            doc.compare(
-                Comparison::claim(
-                    format!(
-                        "T_a(w = {}) - T_a(w = {})",
-                        sweep.widths[last], sweep.widths[0]
-                    ),
-                    "sqrt(d/g)",
-                    ta[last] - ta[0],
-                    Some(ta_err[last].hypot(ta_err[0])),
-                    "independent of w",
-                    Rule::near(
-                        0.0,
-                        paper.independent_within,
-                        format!(
-                            "T_a independent of w: |T_a(largest w) - T_a(smallest w)| < {}",
-                            paper.independent_within
-                        ),
-                    ),
-                )
-                .from_points([
-                    format!("w={}", sweep.widths[last]),
-                    format!("w={}", sweep.widths[0]),
-                ])
-                .with_dof(
-                    sweep.replicas[last]
-                        .min(sweep.replicas[0])
-                        .saturating_sub(1) as usize,
-                )
-                .with_note(sweep.note()),
-            );
+        if let Some(c) = sweep.largest_minus_smallest(
+            format!("T_a(w = {last}) - T_a(w = {first})"),
+            "sqrt(d/g)",
+            &ta,
+            &ta_err,
+            "independent of w",
+            rule,
+        ) {
+            doc.compare(c.with_note(sweep.note()));
         }
         doc.number("T_a_mean_over_w", m);
         doc.notes.push(

@@ -3,14 +3,15 @@
 //! `criterion` table to try others), the same seed for both runs of a pair, compared on what the
 //! paper measures:
 //! - **Fig. 4 setting** (H = 20, T = 2): alpha of the x_top spectrum (replica-averaged, fitted
-//!   over the profile's window; error: the fit's standard error);
+//!   over the profile's window; error: the larger of the fit's, its noise floor included, and
+//!   the spread of the pairs' own differences);
 //! - **slope at T = 2** (the speed-vs-error experiment's small pile, where sleeping moved the
 //!   slope angle by -1.63 +- 0.63 deg): the mean slope angle of both flanks, mean N_l, N_r;
 //! - **slow feeding** (H = 20, T = 80, several w): T_a (mean avalanche lifetime, k > threshold;
-//!   error: standard error over avalanches), f(w) (std of N_l, N_r), and at one width the time
+//!   error over blocks, below), f(w) (std of N_l, N_r), and at one width the time
 //!   shares of the Fig. 9 modes (windows classified as in [`super::fig09_slow_modes`]).
 //!
-//! Errors of f(w), the slope, N and the mode shares: each replica's series is cut into `blocks`
+//! Errors of T_a, f(w), the slope, N and the mode shares: each replica's series is cut into `blocks`
 //! equal blocks, the quantity computed per block, and the standard error taken over all blocks
 //! of all replicas (blocks much longer than the correlation time are needed for this to be
 //! honest; the profiles say how long they are). The two runs of a pair start from the same
@@ -777,9 +778,10 @@ impl Experiment for SleepEffect {
         })?;
         ctx.write_svg("slow_feeding.svg", svg)?;
         doc.notes.push(format!(
-            "paired runs (same seed) with sleeping off and on ({}); errors: fit standard error \
-             (alpha), standard error over avalanches (T_a), over {nb} blocks per series (the \
-             rest); a difference counts as no change within {} combined errors",
+            "paired runs (same seed) with sleeping off and on ({}); errors: alpha's the larger \
+             of its fits' (noise floor included) and the pairs' own differences', the rest's \
+             (T_a too) over {nb} blocks per series; a difference counts as no change within {} \
+             combined errors",
             p.criterion.describe(),
             p.max_z
         ));

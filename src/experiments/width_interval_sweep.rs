@@ -7,7 +7,7 @@
 
 use super::common::PileRun;
 use crate::dem::config::FeedPoint;
-use crate::experiment::{ExperimentError, RunContext, Table, Task};
+use crate::experiment::{Comparison, ExperimentError, Rule, RunContext, Table, Task};
 use serde::Deserialize;
 
 /// One (w, T) point of a sweep and how much to run there.
@@ -145,6 +145,37 @@ pub struct WidthSweep {
 }
 
 impl WidthSweep {
+    /// A claim on how a quantity changes with w, read as its value at the largest width minus
+    /// the smallest (the sweep's last and first): `values[k]` and `errors[k]` per width, the
+    /// difference's error the two combined as independent, its degrees of freedom those of the
+    /// smaller replica count. None with fewer than two widths (an artefact check's single w).
+    pub fn largest_minus_smallest(
+        &self,
+        quantity: impl Into<String>,
+        unit: &str,
+        values: &[f64],
+        errors: &[f64],
+        paper_text: &str,
+        rule: Rule,
+    ) -> Option<Comparison> {
+        let last = values.len().checked_sub(1).filter(|&l| l > 0)?;
+        Some(
+            Comparison::claim(
+                quantity,
+                unit,
+                values[last] - values[0],
+                Some(errors[last].hypot(errors[0])),
+                paper_text,
+                rule,
+            )
+            .from_points([
+                format!("w={}", self.widths[last]),
+                format!("w={}", self.widths[0]),
+            ])
+            .with_dof(self.replicas[last].min(self.replicas[0]).saturating_sub(1) as usize),
+        )
+    }
+
     /// The sweep's points (label `w=<w>`, one per width) and shared settings. Errors (the
     /// message for field `replicas`) if `replicas` does not have one entry per width, or an
     /// entry is 0.
