@@ -45,7 +45,7 @@ commit() {
   # (no check has run yet, say).
   local specs=() s
   for s in "$@"; do
-    [ -n "$(git status --porcelain -- "$s")" ] && specs+=("$s")
+    [ -n "$(git status --porcelain -- "$s" 2>/dev/null)" ] && specs+=("$s")
   done
   [ ${#specs[@]} -gt 0 ] || return 0
   for _ in 1 2 3 4 5; do

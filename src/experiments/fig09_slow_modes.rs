@@ -301,6 +301,16 @@ impl Experiment for Fig09 {
         doc.number("phases_left", n_phases[0] as f64);
         doc.number("phases_right", n_phases[1] as f64);
         doc.number("phases_cs", n_phases[2] as f64);
+        doc.notes.push(
+            if p.sleep {
+                "sleeping on: resting grains are put to sleep between the feeds (a speed-up); \
+                 what it shifts in the mode shares at T = 80 is measured by sleep_effect (not \
+                 beyond its errors there, but not excluded either)"
+            } else {
+                "sleeping off: no grain is ever put to sleep"
+            }
+            .to_string(),
+        );
         ctx.write_result(&doc)?;
         Ok(())
     }
