@@ -778,6 +778,11 @@ fn report_tells_a_run_made_with_an_earlier_profile() {
             .join("demo_walk");
         run_experiment_with(walk, &o).unwrap();
     }
+    // A run that reads demo_walk's quick outputs.
+    let mut o = options(&root, &exps, "demo_summary", 1);
+    o.profile = Profile::Quick;
+    o.out_dir = root.join("reports/quick/demo_summary");
+    run_experiment_with(&DemoSummary, &o).unwrap();
     let reports = root.join("reports");
     let md = |profile| {
         let paths = build_report_with(&reports, &exps, profile, &reg).unwrap();
@@ -785,7 +790,7 @@ fn report_tells_a_run_made_with_an_earlier_profile() {
     };
     let fresh = md(Profile::Decide);
     assert!(fresh.contains("| msd ratio |"), "{fresh}");
-    assert!(!fresh.contains("[quick run]") && !fresh.contains("earlier"));
+    assert!(!fresh.contains("msd ratio [quick run]") && !fresh.contains("earlier"));
     // A comment does not change the profile; a value does.
     fs::write(
         exps.join("demo_walk.toml"),
@@ -804,7 +809,11 @@ fn report_tells_a_run_made_with_an_earlier_profile() {
         stale.contains("was made with an earlier [decide] profile of demo_walk.toml"),
         "{stale}"
     );
-    assert!(md(Profile::Quick).contains("| msd ratio |"));
+    let quick = md(Profile::Quick);
+    assert!(
+        quick.contains("| msd ratio |") && !quick.contains("earlier"),
+        "{quick}"
+    );
     fs::write(
         exps.join("demo_walk.toml"),
         format!(
@@ -814,8 +823,12 @@ fn report_tells_a_run_made_with_an_earlier_profile() {
     )
     .unwrap();
     let quick = md(Profile::Quick);
-    assert!(quick.contains("| msd ratio [earlier profile] |"), "{quick}");
+    assert!(quick.contains("| msd ratio [out of date] |"), "{quick}");
     assert!(quick.contains("**This run was made with an earlier [quick] profile"));
+    assert!(
+        quick.contains("**This run read demo_walk, whose run was made with an earlier [quick]"),
+        "a run reading a stale one is stale too: {quick}"
+    );
     fs::remove_dir_all(&root).unwrap();
 }
 

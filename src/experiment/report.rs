@@ -140,28 +140,58 @@ fn command_for(exp: &dyn Experiment, profile: Profile) -> String {
     format!("make {} PROFILE={profile}", exp.target())
 }
 
-/// Why the run behind `manifest` no longer answers for `exp` at `profile`: it was made with a
-/// profile table other than the one `experiments/<name>.toml` holds now (a rerun would not
-/// reuse its tasks). None if it matches, or if the current config cannot be read (an
-/// experiment outside `experiments`, a test's): then there is nothing to tell it by.
+/// Why the run behind `manifest` no longer answers for its experiment at `profile`: it was
+/// made with a profile table other than the one `experiments/<name>.toml` holds now (a rerun
+/// would not reuse its tasks), or it read a dependency whose outputs have changed since, or
+/// whose own run is stale. None if it is current, or if the current config cannot be read (an
+/// experiment outside `experiments`, a test's): then there is nothing to tell it by. `root` is
+/// `reports/<profile>`.
 fn stale_reason(
     experiments: &Path,
-    exp: &dyn Experiment,
+    root: &Path,
     profile: Profile,
     manifest: &Manifest,
+    depth: usize,
 ) -> Option<String> {
-    let now = super::profile::ExperimentConfig::load(experiments, exp.name(), profile).ok()?;
+    let name = &manifest.experiment;
     let short = |h: &str| h[..h.len().min(12)].to_string();
-    (now.profile_sha256 != manifest.config_sha256).then(|| {
-        format!(
+    let now = super::profile::ExperimentConfig::load(experiments, name, profile).ok()?;
+    if now.profile_sha256 != manifest.config_sha256 {
+        return Some(format!(
             "was made with an earlier [{profile}] profile of {} (config {}, now {})",
             now.file
                 .file_name()
                 .map_or_else(String::new, |f| f.to_string_lossy().into_owned()),
             short(&manifest.config_sha256),
             short(&now.profile_sha256)
-        )
-    })
+        ));
+    }
+    // Dependencies form a short chain (Fig. 14 reads three runs); the bound only guards
+    // against a manifest naming itself.
+    if depth > 8 {
+        return None;
+    }
+    for dep in &manifest.dependencies {
+        let read = match Manifest::read(&root.join(&dep.experiment)) {
+            Err(_) => {
+                return Some(format!(
+                    "read {}, which has no complete run now",
+                    dep.experiment
+                ))
+            }
+            Ok(m) => m,
+        };
+        if read.content_fingerprint() != dep.content_fingerprint {
+            return Some(format!(
+                "read outputs of {} that have been replaced since",
+                dep.experiment
+            ));
+        }
+        if let Some(why) = stale_reason(experiments, root, profile, &read, depth + 1) {
+            return Some(format!("read {}, whose run {why}", dep.experiment));
+        }
+    }
+    None
 }
 
 /// Appends [`FROM_QUICK`] to the quantity of each of `comparisons`: claims the decide report
@@ -173,7 +203,7 @@ fn mark_from_quick<'a>(comparisons: impl IntoIterator<Item = &'a mut Comparison>
 }
 
 /// The mark of a claim whose run was made with an earlier profile ([`stale_reason`]).
-const STALE: &str = " [earlier profile]";
+const STALE: &str = " [out of date]";
 
 fn collect(
     root: &Path,
@@ -192,7 +222,13 @@ fn collect(
         match Manifest::read(&dir) {
             Err(_) => Status::Incomplete,
             Ok(manifest) => {
-                let stale = stale_reason(experiments, exp, profile, &manifest);
+                let stale = stale_reason(
+                    experiments,
+                    &root.join(profile.as_str()),
+                    profile,
+                    &manifest,
+                    0,
+                );
                 let mut result = if manifest.file(RESULT_FILE).is_some() {
                     ResultDoc::read(&dir.join(RESULT_FILE))
                         .map(Some)

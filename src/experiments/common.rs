@@ -492,6 +492,46 @@ pub fn order_intervals(intervals: &mut [plot::Interval], order: &[&str]) {
     intervals.sort_by_key(|iv| rank(&iv.label));
 }
 
+/// The "-k_l and k_r" plot of Figs. 8 and 9 and the mode-memory chains: -k_l and k_r [m g d]
+/// against `t`, the mode `intervals` shaded in the legend `order` ([`order_intervals`]), a zero
+/// line; `size` in pixels, None for the default.
+pub fn k_lr_svg(
+    title: String,
+    t: &[f64],
+    (k_l, k_r): (&[f64], &[f64]),
+    mut intervals: Vec<plot::Interval>,
+    order: &[&str],
+    size: Option<(u32, u32)>,
+) -> Result<String, ExperimentError> {
+    order_intervals(&mut intervals, order);
+    let mut chart = plot::TimeSeriesPlot {
+        title,
+        y: plot::Axis::linear("kinetic energy [m g d]"),
+        series: vec![
+            plot::Series {
+                label: "-k_l".into(),
+                x: t.to_vec(),
+                y: k_l.iter().map(|v| -v).collect(),
+            },
+            plot::Series {
+                label: "k_r".into(),
+                x: t.to_vec(),
+                y: k_r.to_vec(),
+            },
+        ],
+        intervals,
+        h_lines: vec![plot::HLine {
+            y: 0.0,
+            label: None,
+        }],
+        ..Default::default()
+    };
+    if let Some(size) = size {
+        chart.size = size;
+    }
+    plot::time_series_svg(&chart)
+}
+
 /// Whether `v` is strictly increasing.
 pub fn increasing(v: &[f64]) -> bool {
     v.windows(2).all(|w| w[1] > w[0])

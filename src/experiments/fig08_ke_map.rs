@@ -197,7 +197,7 @@ impl Experiment for Fig08 {
                 });
             }
             ctx.write_svg(&format!("ke_map_rep{r}.svg"), self.heat_map(table, &p, r)?)?;
-            let mut intervals: Vec<plot::Interval> = phases(&modes)
+            let intervals: Vec<plot::Interval> = phases(&modes)
                 .iter()
                 .map(|ph| plot::Interval {
                     start: t[ph.start * window] - p.sample_dt,
@@ -205,36 +205,18 @@ impl Experiment for Fig08 {
                     label: mode_label(ph.mode).into(),
                 })
                 .collect();
-            super::common::order_intervals(
-                &mut intervals,
-                &["left mode", "right mode", "CS", "still"],
-            );
-            let svg = plot::time_series_svg(&plot::TimeSeriesPlot {
-                title: format!(
+            let svg = super::common::k_lr_svg(
+                format!(
                     "replica {r}: -k_l and k_r, w = {}, T = {}; modes of windows of {}, \
                      switches: {n_sw}",
                     p.width, p.feed_interval, p.mode_window
                 ),
-                y: plot::Axis::linear("kinetic energy [m g d]"),
-                series: vec![
-                    plot::Series {
-                        label: "-k_l".into(),
-                        x: t.to_vec(),
-                        y: kl.iter().map(|v| -v).collect(),
-                    },
-                    plot::Series {
-                        label: "k_r".into(),
-                        x: t.to_vec(),
-                        y: kr.to_vec(),
-                    },
-                ],
+                t,
+                (kl, kr),
                 intervals,
-                h_lines: vec![plot::HLine {
-                    y: 0.0,
-                    label: None,
-                }],
-                ..Default::default()
-            })?;
+                &["left mode", "right mode", "CS", "still"],
+                None,
+            )?;
             ctx.write_svg(&format!("k_lr_rep{r}.svg"), svg)?;
         }
         let mode_rows = Table::new()

@@ -178,36 +178,17 @@ impl Experiment for Fig09 {
                     label: label(x.mode).into(),
                 });
             }
-            super::common::order_intervals(
-                &mut intervals,
-                &["left mode", "right mode", "competitive (CS)", "quiet"],
-            );
-            let svg = plot::time_series_svg(&plot::TimeSeriesPlot {
-                title: format!(
+            let svg = super::common::k_lr_svg(
+                format!(
                     "replica {r}: -k_l and k_r, w = {}, H = {}, T = {}; phases from windows of {}",
                     p.width, p.release_height, p.feed_interval, p.mode_window
                 ),
-                y: plot::Axis::linear("kinetic energy [m g d]"),
-                series: vec![
-                    plot::Series {
-                        label: "-k_l".into(),
-                        x: t.to_vec(),
-                        y: kl.iter().map(|v| -v).collect(),
-                    },
-                    plot::Series {
-                        label: "k_r".into(),
-                        x: t.to_vec(),
-                        y: kr.to_vec(),
-                    },
-                ],
+                t,
+                (kl, kr),
                 intervals,
-                h_lines: vec![plot::HLine {
-                    y: 0.0,
-                    label: None,
-                }],
-                size: (1100, 540),
-                ..Default::default()
-            })?;
+                &["left mode", "right mode", "competitive (CS)", "quiet"],
+                Some((1100, 540)),
+            )?;
             ctx.write_svg(&format!("k_lr_rep{r}.svg"), svg)?;
         }
         ctx.write_table(

@@ -633,8 +633,14 @@ fn chain_plot(
             label: mode_name(s.after).into(),
         });
     }
-    super::common::order_intervals(
-        &mut intervals,
+    super::common::k_lr_svg(
+        format!(
+            "chain {ci}: -k_l and k_r, w = {}, T = {}; mode windows (tau_m = {}), waits",
+            p.width, p.feed_interval, p.tau_m
+        ),
+        t,
+        (kl, kr),
+        intervals,
         &[
             "left mode",
             "right mode",
@@ -642,33 +648,8 @@ fn chain_plot(
             "still",
             "waiting (feeder off)",
         ],
-    );
-    plot::time_series_svg(&plot::TimeSeriesPlot {
-        title: format!(
-            "chain {ci}: -k_l and k_r, w = {}, T = {}; mode windows (tau_m = {}), waits",
-            p.width, p.feed_interval, p.tau_m
-        ),
-        y: plot::Axis::linear("kinetic energy [m g d]"),
-        series: vec![
-            plot::Series {
-                label: "-k_l".into(),
-                x: t.to_vec(),
-                y: kl.iter().map(|v| -v).collect(),
-            },
-            plot::Series {
-                label: "k_r".into(),
-                x: t.to_vec(),
-                y: kr.to_vec(),
-            },
-        ],
-        intervals,
-        h_lines: vec![plot::HLine {
-            y: 0.0,
-            label: None,
-        }],
-        size: (1100, 540),
-        ..Default::default()
-    })
+        Some((1100, 540)),
+    )
 }
 
 #[cfg(test)]
