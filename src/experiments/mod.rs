@@ -14,7 +14,8 @@ pub mod fig07_alpha_phi;
 pub mod fig08_ke_map;
 pub mod fig09_slow_modes;
 pub mod fig10_random_feed;
-pub mod fig11_12_slope_state;
+pub mod fig11_solid_slope;
+pub mod fig12_fluid_slope;
 pub mod fig13_fluctuation;
 pub mod fig14_rescaled_alpha;
 pub mod freeze_effect;
@@ -22,6 +23,7 @@ pub mod lifetime;
 pub mod mode_memory;
 pub mod pile3d;
 pub mod sleep_effect;
+pub mod slope_state;
 pub mod speed_vs_error;
 pub mod width_interval_sweep;
 
@@ -41,8 +43,8 @@ pub fn registry() -> Registry {
         &fig09_slow_modes::Fig09,
         &mode_memory::ModeMemory,
         &fig10_random_feed::Fig10,
-        &fig11_12_slope_state::Fig11,
-        &fig11_12_slope_state::Fig12,
+        &fig11_solid_slope::Fig11,
+        &fig12_fluid_slope::Fig12,
         &fig13_fluctuation::Fig13,
         &lifetime::Lifetime,
         &fig14_rescaled_alpha::Fig14,

@@ -1,89 +1,82 @@
-//! Figs. 11 and 12: k_l against time at T = 5, H = 20, for a wide table (Fig. 11, w = 160) and a
-//! narrow one (Fig. 12, w = 20), on the same vertical scale. The paper: at w = 160 k_l is small on
-//! average and stays at zero for long spells (a solid-like slope); at w = 20 it swings far more
-//! (a fluid slope): the slope's state depends on w as well as on T.
+//! What Figs. 11 and 12 share: k_l against time at T = 5, H = 20 on a wide table (Fig. 11,
+//! w = 160) and a narrow one (Fig. 12, w = 20), on the same vertical scale. The paper: at
+//! w = 160 k_l is small on average and stays at zero for long spells (a solid-like slope); at
+//! w = 20 it swings far more (a fluid slope): the slope's state depends on w as well as on T.
 //!
-//! Each figure is its own experiment (one pile run per replica, the observables cached as raw
-//! data); the plot shows k_l on the profile's fixed axis `[0, k_axis_max]` (the same in both
-//! profiles) with the fraction of time k_l < `zero_energy` printed on it. Fig. 11 reads Fig. 12's
-//! numbers (a cheap run) and compares the two slopes.
+//! Each figure is its own experiment ([`super::fig11_solid_slope`],
+//! [`super::fig12_fluid_slope`]): one pile run per replica, the observables cached as raw data
+//! ([`run_slope`]). The plot shows k_l on the profile's fixed axis `[0, k_axis_max]` (the same in
+//! both profiles) with the fraction of time k_l < `zero_energy` printed on it. Fig. 11 reads
+//! Fig. 12's numbers (a cheap run) and compares the two slopes.
 
 use super::common::{mean_sem, PileRun};
 use crate::dem::config::FeedPoint;
-use crate::experiment::{
-    plot, Comparison, Experiment, ExperimentError, ResultDoc, Rule, RunContext, Task,
-};
+use crate::experiment::{plot, Comparison, ExperimentError, ResultDoc, RunContext, Task};
 use serde::Deserialize;
-
-/// Fig. 11: k_l at w = 160.
-pub struct Fig11;
-
-/// Fig. 12: k_l at w = 20.
-pub struct Fig12;
 
 /// Profile parameters (`experiments/fig11_solid_slope.toml`, `fig12_fluid_slope.toml`).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct Params {
+pub(super) struct Params {
     /// Table width w [d]. Paper: 160 (Fig. 11), 20 (Fig. 12).
-    width: f64,
+    pub(super) width: f64,
     /// Release height H [d]. Paper: 20.
-    release_height: f64,
+    pub(super) release_height: f64,
     /// Feed interval T [sqrt(d/g)]. Paper: 5.
-    feed_interval: f64,
+    pub(super) feed_interval: f64,
     /// Independent replicas [1].
-    replicas: u64,
+    pub(super) replicas: u64,
     /// Feeding before sampling [sqrt(d/g)].
-    warmup: f64,
+    pub(super) warmup: f64,
     /// Sampled time per replica [sqrt(d/g)].
-    duration: f64,
+    pub(super) duration: f64,
     /// Sample interval [sqrt(d/g)].
-    sample_dt: f64,
+    pub(super) sample_dt: f64,
     /// Put resting grains to sleep ([`crate::dem::sleep`]); a sleeping grain has exactly zero
     /// kinetic energy. Default false.
     #[serde(default)]
-    sleep: bool,
+    pub(super) sleep: bool,
     /// k_l below this counts as zero ("k_l = 0" in the paper) [m g d]. Issue 6: 1e-6.
-    zero_energy: f64,
+    pub(super) zero_energy: f64,
     /// A second, higher threshold reported beside it (its fraction depends less on how the
     /// last motions of resting grains end) [m g d].
-    quiet_energy: f64,
+    pub(super) quiet_energy: f64,
     /// Top of the vertical axis [m g d]; the same in both figures' profiles.
-    k_axis_max: f64,
+    pub(super) k_axis_max: f64,
     /// Time step [sqrt(d/g)]; absent: the default.
     #[serde(default)]
-    dt: Option<f64>,
+    pub(super) dt: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct PaperValues {
+pub(super) struct PaperValues {
     /// The paper's words for this figure.
-    text: String,
+    pub(super) text: String,
     /// Fig. 11 only: the ratio std(k_l, w = 20) / std(k_l, w = 160) at and above which the
     /// swings count as "far larger" (our reading).
     #[serde(default)]
-    far_larger_ratio: Option<f64>,
+    pub(super) far_larger_ratio: Option<f64>,
 }
 
 /// What one figure measures, by name in its `[numbers]`.
-struct SlopeNumbers {
-    zero_fraction: f64,
-    quiet_fraction: f64,
-    longest_zero: f64,
-    mean: f64,
-    median: f64,
-    std: f64,
-    max: f64,
+pub(super) struct SlopeNumbers {
+    pub(super) zero_fraction: f64,
+    pub(super) quiet_fraction: f64,
+    pub(super) longest_zero: f64,
+    pub(super) mean: f64,
+    pub(super) median: f64,
+    pub(super) std: f64,
+    pub(super) max: f64,
     /// Standard errors of `zero_fraction`, `mean` and `std` from blocks of the series
     /// ([`crate::analysis::blocks`]; NaN with fewer than 4 blocks).
-    zero_fraction_err: f64,
-    mean_err: f64,
-    std_err: f64,
+    pub(super) zero_fraction_err: f64,
+    pub(super) mean_err: f64,
+    pub(super) std_err: f64,
     /// The correlation time of k_l [sqrt(d/g)] and the blocks' length [sqrt(d/g)] and number.
-    tau: f64,
-    block_time: f64,
-    blocks: usize,
+    pub(super) tau: f64,
+    pub(super) block_time: f64,
+    pub(super) blocks: usize,
 }
 
 /// Block estimates of k_l's mean, standard deviation and zero fraction over the replicas' series
@@ -137,7 +130,9 @@ fn below(k: &[f64], e: f64) -> (f64, usize) {
     (n as f64 / k.len().max(1) as f64, longest)
 }
 
-fn run_slope(
+/// Runs one figure's pile replicas and reduces them to its numbers, plot and result (Fig. 11
+/// adds the comparison with Fig. 12).
+pub(super) fn run_slope(
     ctx: &mut RunContext,
     figure: &str,
 ) -> Result<(Params, PaperValues, SlopeNumbers, ResultDoc), ExperimentError> {
@@ -316,131 +311,6 @@ fn run_slope(
     doc.number("grains_first_tenth", g0);
     doc.number("grains_last_tenth", g1);
     Ok((p, paper, numbers, doc))
-}
-
-impl Experiment for Fig11 {
-    fn name(&self) -> &'static str {
-        "fig11_solid_slope"
-    }
-    fn target(&self) -> &'static str {
-        "fig11"
-    }
-    fn title(&self) -> &'static str {
-        "Fig. 11: k_l against time on a wide table, w = 160, H = 20, T = 5"
-    }
-    fn depends_on(&self) -> &'static [&'static str] {
-        &["fig12_fluid_slope"]
-    }
-
-    fn run(&self, ctx: &mut RunContext) -> Result<(), ExperimentError> {
-        let (p, paper, ours, mut doc) = run_slope(ctx, "Fig. 11")?;
-        let narrow = ctx.read_dependency_result("fig12_fluid_slope")?;
-        let num = |name: &str| {
-            narrow.numbers.get(name).copied().ok_or_else(|| {
-                ExperimentError::wrap(
-                    "fig12_fluid_slope result",
-                    format!("no number `{name}` in its result.toml"),
-                )
-            })
-        };
-        let (zero20, std20, w20) = (num("zero_fraction")?, num("k_l_std")?, num("width")?);
-        let (mean20, median20) = (num("k_l_mean")?, num("k_l_median")?);
-        // Errors of fig12's numbers (NaN if its result predates them: undecided).
-        let err = |name: &str| narrow.numbers.get(name).copied().unwrap_or(f64::NAN);
-        let (zero20_err, mean20_err, std20_err) = (
-            err("zero_fraction_err"),
-            err("k_l_mean_err"),
-            err("k_l_std_err"),
-        );
-        let point = format!("w={}", p.width);
-        let mean_ratio = ours.mean / mean20;
-        let mean_ratio_err = mean_ratio * (ours.mean_err / ours.mean).hypot(mean20_err / mean20);
-        doc.compare(
-            Comparison::claim(
-                format!(
-                    "mean of k_l: Fig. 11 (w = {}) over Fig. 12 (w = {w20})",
-                    p.width
-                ),
-                "",
-                mean_ratio,
-                Some(mean_ratio_err),
-                "Fig. 11: k_l small on average",
-                Rule::below(1.0, "k_l smaller on average on the wide table: ratio < 1"),
-            )
-            .from_points([point.clone()])
-            .with_note(format!(
-                "mean {:.4} (w = {}) and {mean20:.4} (w = {w20}); medians {:.4} and \
-                 {median20:.4}; block errors of both",
-                ours.mean, p.width, ours.median
-            )),
-        );
-        let ratio = std20 / ours.std;
-        let ratio_err = ratio * (std20_err / std20).hypot(ours.std_err / ours.std);
-        let far = paper.far_larger_ratio.unwrap_or(2.0);
-        doc.compare(
-            Comparison::claim(
-                format!(
-                    "std of k_l: Fig. 12 (w = {w20}) over Fig. 11 (w = {})",
-                    p.width
-                ),
-                "",
-                ratio,
-                Some(ratio_err),
-                "Fig. 12: far larger swings than Fig. 11",
-                Rule::above(
-                    far,
-                    format!("far larger swings on the narrow table: std ratio >= {far}"),
-                ),
-            )
-            .from_points([point.clone()])
-            .with_note(format!(
-                "std {:.4} (w = {w20}) and {:.4} (w = {})",
-                std20, ours.std, p.width
-            )),
-        );
-        doc.compare(
-            Comparison::claim(
-                format!(
-                    "fraction of time k_l < {:e}: Fig. 11 minus Fig. 12",
-                    p.zero_energy
-                ),
-                "",
-                ours.zero_fraction - zero20,
-                Some(ours.zero_fraction_err.hypot(zero20_err)),
-                "long spells at k_l = 0 on the wide table, not on the narrow one",
-                Rule::above(
-                    0.0,
-                    "more time at k_l = 0 on the wide table: difference > 0",
-                ),
-            )
-            .from_points([point])
-            .with_note(format!(
-                "{:.3} (w = {}) and {:.3} (w = {w20})",
-                ours.zero_fraction, p.width, zero20
-            )),
-        );
-        doc.number("std_ratio_w20_over_this", ratio);
-        ctx.write_result(&doc)?;
-        Ok(())
-    }
-}
-
-impl Experiment for Fig12 {
-    fn name(&self) -> &'static str {
-        "fig12_fluid_slope"
-    }
-    fn target(&self) -> &'static str {
-        "fig12"
-    }
-    fn title(&self) -> &'static str {
-        "Fig. 12: k_l against time on a narrow table, w = 20, H = 20, T = 5"
-    }
-
-    fn run(&self, ctx: &mut RunContext) -> Result<(), ExperimentError> {
-        let (_, _, _, doc) = run_slope(ctx, "Fig. 12")?;
-        ctx.write_result(&doc)?;
-        Ok(())
-    }
 }
 
 #[cfg(test)]
