@@ -87,7 +87,8 @@ const FROM_QUICK: &str = " [quick run]";
 struct Done {
     manifest: Manifest,
     /// Why the run no longer answers for its experiment, if it does not: it was made with
-    /// another profile than `experiments/` holds now ([`stale_reason`]).
+    /// another profile than `experiments/` holds now, or read outputs replaced since
+    /// ([`stale_reason`]).
     stale: Option<String>,
     result: std::result::Result<Option<ResultDoc>, String>,
     verify: std::result::Result<VerifyReport, String>,
@@ -194,15 +195,14 @@ fn stale_reason(
     None
 }
 
-/// Appends [`FROM_QUICK`] to the quantity of each of `comparisons`: claims the decide report
-/// takes from the quick run.
-fn mark_from_quick<'a>(comparisons: impl IntoIterator<Item = &'a mut Comparison>) {
+/// Appends `mark` ([`FROM_QUICK`], [`STALE`]) to the quantity of each of `comparisons`.
+fn mark<'a>(comparisons: impl IntoIterator<Item = &'a mut Comparison>, mark: &str) {
     for c in comparisons {
-        c.quantity.push_str(FROM_QUICK);
+        c.quantity.push_str(mark);
     }
 }
 
-/// The mark of a claim whose run was made with an earlier profile ([`stale_reason`]).
+/// The mark of a claim whose run no longer answers for its experiment ([`stale_reason`]).
 const STALE: &str = " [out of date]";
 
 fn collect(
@@ -237,9 +237,7 @@ fn collect(
                     Ok(None)
                 };
                 if let (Some(_), Ok(Some(r))) = (&stale, &mut result) {
-                    for c in &mut r.comparisons {
-                        c.quantity.push_str(STALE);
-                    }
+                    mark(&mut r.comparisons, STALE);
                 }
                 let verify = verify(&dir).map_err(|e| e.to_string());
                 let svgs = manifest
@@ -339,7 +337,7 @@ pub fn build_report_with(
                         let have: Vec<String> =
                             r.comparisons.iter().map(|c| c.quantity.clone()).collect();
                         q.comparisons.retain(|c| !have.contains(&c.quantity));
-                        mark_from_quick(&mut q.comparisons);
+                        mark(&mut q.comparisons, FROM_QUICK);
                         r.comparisons.append(&mut q.comparisons);
                     }
                 }
@@ -352,7 +350,7 @@ pub fn build_report_with(
             match collect(reports_root, experiments, Profile::Quick, e).status {
                 Status::Done(mut done) => {
                     if let Ok(Some(r)) = &mut done.result {
-                        mark_from_quick(&mut r.comparisons);
+                        mark(&mut r.comparisons, FROM_QUICK);
                     }
                     let why = from_quick_text(
                         e,
